@@ -1,0 +1,259 @@
+"""Rigid-body geometry: poses, quaternions (x, y, z, w), homogeneous transforms, angle wrap.
+
+Conventions used across the project:
+
+* positions in metres, angles in radians;
+* quaternions are ``(x, y, z, w)`` as PyBullet uses them;
+* a pose ``T_a_b`` maps coordinates in frame ``b`` to frame ``a`` (``p_a = T_a_b @ p_b``);
+* every batched function takes arrays whose leading axes are batch axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Pose",
+    "angle_between_rotations",
+    "axis_angle_matrix",
+    "invert_transform",
+    "make_transform",
+    "matrix_to_quat",
+    "quat_multiply",
+    "quat_to_matrix",
+    "rotation_x",
+    "rotation_y",
+    "rotation_z",
+    "rpy_to_matrix",
+    "matrix_to_rpy",
+    "transform_points",
+    "wrap_angle",
+    "yaw_quat",
+]
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles (rad) to ``[-pi, pi)``."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` from quaternions ``(..., 4)`` in xyzw order."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y, z, w = np.moveaxis(q, -1, 0)
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """Quaternions ``(..., 4)`` xyzw with ``w >= 0`` from rotation matrices ``(..., 3, 3)``."""
+    m = np.asarray(m, dtype=float)[..., :3, :3]
+    batch = m.shape[:-2]
+    m = m.reshape(-1, 3, 3)
+    tr = np.trace(m, axis1=1, axis2=2)
+    # Shepperd's method: pick the largest of (w, x, y, z) for numerical stability.
+    diag = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    k = np.argmax(diag, axis=1)
+    q = np.empty((m.shape[0], 4))
+    for case in range(4):
+        i = np.nonzero(k == case)[0]
+        if i.size == 0:
+            continue
+        r = m[i]
+        if case == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[i])
+            q[i] = np.stack(
+                [
+                    (r[:, 2, 1] - r[:, 1, 2]) / s,
+                    (r[:, 0, 2] - r[:, 2, 0]) / s,
+                    (r[:, 1, 0] - r[:, 0, 1]) / s,
+                    0.25 * s,
+                ],
+                axis=1,
+            )
+        elif case == 1:
+            s = 2.0 * np.sqrt(1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2])
+            q[i] = np.stack(
+                [
+                    0.25 * s,
+                    (r[:, 0, 1] + r[:, 1, 0]) / s,
+                    (r[:, 0, 2] + r[:, 2, 0]) / s,
+                    (r[:, 2, 1] - r[:, 1, 2]) / s,
+                ],
+                axis=1,
+            )
+        elif case == 2:
+            s = 2.0 * np.sqrt(1.0 + r[:, 1, 1] - r[:, 0, 0] - r[:, 2, 2])
+            q[i] = np.stack(
+                [
+                    (r[:, 0, 1] + r[:, 1, 0]) / s,
+                    0.25 * s,
+                    (r[:, 1, 2] + r[:, 2, 1]) / s,
+                    (r[:, 0, 2] - r[:, 2, 0]) / s,
+                ],
+                axis=1,
+            )
+        else:
+            s = 2.0 * np.sqrt(1.0 + r[:, 2, 2] - r[:, 0, 0] - r[:, 1, 1])
+            q[i] = np.stack(
+                [
+                    (r[:, 0, 2] + r[:, 2, 0]) / s,
+                    (r[:, 1, 2] + r[:, 2, 1]) / s,
+                    0.25 * s,
+                    (r[:, 1, 0] - r[:, 0, 1]) / s,
+                ],
+                axis=1,
+            )
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[q[:, 3] < 0] *= -1.0
+    return q.reshape(batch + (4,))
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a * b`` of xyzw quaternions (broadcasting)."""
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, float), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, float), -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
+def yaw_quat(yaw: np.ndarray | float) -> np.ndarray:
+    """Quaternion (xyzw) of a rotation by ``yaw`` rad about world z."""
+    yaw = np.asarray(yaw, float)
+    z = np.zeros_like(yaw)
+    return np.stack([z, z, np.sin(yaw / 2), np.cos(yaw / 2)], axis=-1)
+
+
+def rotation_x(a: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices about x by ``a`` rad."""
+    a = np.asarray(a, float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([o, z, z, z, c, -s, z, s, c], axis=-1).reshape(a.shape + (3, 3))
+
+
+def rotation_y(a: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices about y by ``a`` rad."""
+    a = np.asarray(a, float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, z, s, z, o, z, -s, z, c], axis=-1).reshape(a.shape + (3, 3))
+
+
+def rotation_z(a: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices about z by ``a`` rad."""
+    a = np.asarray(a, float)
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, -s, z, s, c, z, z, z, o], axis=-1).reshape(a.shape + (3, 3))
+
+
+def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+    """Rotation matrices about unit ``axis`` (3,) by ``angle`` rad (Rodrigues)."""
+    k = np.asarray(axis, float)
+    k = k / np.linalg.norm(k)
+    angle = np.asarray(angle, float)
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    s = np.sin(angle)[..., None, None]
+    c = np.cos(angle)[..., None, None]
+    return np.eye(3) + s * kx + (1 - c) * (kx @ kx)
+
+
+def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
+    """URDF roll-pitch-yaw (fixed axes x, then y, then z) to rotation matrices."""
+    rpy = np.asarray(rpy, float)
+    return rotation_z(rpy[..., 2]) @ rotation_y(rpy[..., 1]) @ rotation_x(rpy[..., 0])
+
+
+def matrix_to_rpy(m: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2])."""
+    m = np.asarray(m, float)
+    pitch = np.arcsin(np.clip(-m[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(m[..., 2, 1], m[..., 2, 2])
+    yaw = np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def make_transform(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """Homogeneous transforms ``(..., 4, 4)`` from rotations and translations."""
+    rotation = np.asarray(rotation, float)
+    translation = np.asarray(translation, float)
+    batch = np.broadcast_shapes(rotation.shape[:-2], translation.shape[:-1])
+    t = np.zeros(batch + (4, 4))
+    t[..., :3, :3] = rotation
+    t[..., :3, 3] = translation
+    t[..., 3, 3] = 1.0
+    return t
+
+
+def invert_transform(t: np.ndarray) -> np.ndarray:
+    """Inverse of rigid transforms ``(..., 4, 4)``."""
+    t = np.asarray(t, float)
+    r = np.swapaxes(t[..., :3, :3], -1, -2)
+    return make_transform(r, -(r @ t[..., :3, 3, None])[..., 0])
+
+
+def transform_points(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Apply transforms ``(..., 4, 4)`` to points ``(..., 3)`` (broadcasting)."""
+    t = np.asarray(t, float)
+    p = np.asarray(p, float)
+    return (t[..., :3, :3] @ p[..., None])[..., 0] + t[..., :3, 3]
+
+
+def angle_between_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Geodesic angle (rad) between rotation matrices ``a`` and ``b`` (broadcasting)."""
+    r = np.swapaxes(np.asarray(a, float)[..., :3, :3], -1, -2) @ np.asarray(b, float)[..., :3, :3]
+    c = (np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid pose: ``position`` (3,) in metres and ``quat`` (4,) xyzw."""
+
+    position: tuple[float, float, float]
+    quat: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+    @staticmethod
+    def from_matrix(t: np.ndarray) -> Pose:
+        t = np.asarray(t, float)
+        return Pose(tuple(map(float, t[:3, 3])), tuple(map(float, matrix_to_quat(t[:3, :3]))))
+
+    @staticmethod
+    def from_list(v: list[float] | np.ndarray) -> Pose:
+        """From ``[x, y, z, qx, qy, qz, qw]``."""
+        v = [float(x) for x in v]
+        if len(v) != 7:
+            raise ValueError(f"a pose has 7 numbers [x, y, z, qx, qy, qz, qw], got {len(v)}")
+        return Pose((v[0], v[1], v[2]), (v[3], v[4], v[5], v[6]))
+
+    def to_list(self) -> list[float]:
+        return [*self.position, *self.quat]
+
+    def matrix(self) -> np.ndarray:
+        return make_transform(quat_to_matrix(np.array(self.quat)), np.array(self.position))
+
+    def __matmul__(self, other: Pose) -> Pose:
+        return Pose.from_matrix(self.matrix() @ other.matrix())
+
+    def inverse(self) -> Pose:
+        return Pose.from_matrix(invert_transform(self.matrix()))

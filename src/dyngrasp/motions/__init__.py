@@ -1,0 +1,1 @@
+"""dyngrasp.motions"""

@@ -1,0 +1,3 @@
+from dyngrasp.objects.registry import OBJECTS, OBSTACLE_NAMES, ObjectSpec, Primitive, get_object, object_names
+
+__all__ = ["OBJECTS", "OBSTACLE_NAMES", "ObjectSpec", "Primitive", "get_object", "object_names"]
