@@ -1,0 +1,165 @@
+"""The paper's seven conveyor scenarios (Section V.A) and their per-robot parameters.
+
+Every scenario moves the conveyor pad along a path of length ``length_m`` = 1 m whose
+placement is drawn from the paper's four parameters: the angle ``theta`` (rad,
+counter-clockwise from the base x axis, uniform in [0, 2 pi)), the distance ``r`` (m,
+uniform in the robot's range), the direction ``d`` (+1 counter-clockwise about the base,
+-1 clockwise) and the length ``l``. The path shapes themselves are defined in
+:mod:`dyngrasp.motions.paths`.
+
+Speeds (m/s), from the paper, Mico / UR5: linear 0.03 / 0.05, obstacles 0.03 / 0.05,
+slab 0.02 / 0.03, zmotion 0.03 / 0.05, varyspeed 0.01 -> 0.03 / 0.03 -> 0.05
+(accelerating, as the paper says; the original code decelerated), circular 0.02 / 0.03,
+sinusoid 0.01 / 0.01.
+
+Distance ``r`` (m): Mico [0.15, 0.4], UR5 [0.3, 0.7], the same range for the linear,
+circular and sinusoidal families. The Panda has no parameters in the paper; its reach
+(0.855 m) is close to the UR5's (0.85 m), so it uses the UR5's (harder) setting.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+
+from dyngrasp.errors import DyngraspError
+
+#: Path families (see :class:`dyngrasp.motions.paths.ConveyorMotion`).
+PATH_CHORD = "chord"
+PATH_CIRCLE = "circle"
+PATH_SINE = "sine"
+
+#: Path length l (m) of every scenario (paper).
+LENGTH_M = 1.0
+#: Range (m) of the pad-centre start and end heights in the zmotion scenario (paper).
+Z_MOTION_RANGE_M = (0.01, 0.4)
+#: Speed gained (m/s) over the varyspeed path: 1 -> 3 cm/s Mico, 3 -> 5 cm/s UR5 (paper).
+VARYSPEED_GAIN_MPS = 0.02
+
+#: The robot distance ranges r (m) of the paper.
+DISTANCE_RANGE_M: dict[str, tuple[float, float]] = {
+    "mico": (0.15, 0.4),
+    "ur5": (0.3, 0.7),
+}
+
+#: Robots without parameters of their own and the robot whose parameters they use.
+PARAMETER_ALIASES: dict[str, str] = {"panda": "ur5"}
+
+
+def varyspeed_start_speed(end_speed_mps: float) -> float:
+    """The start speed v0 (m/s) of the varyspeed scenario for end speed v1 = ``speed_mps``.
+
+    ``v0 = max(v1 - 0.02, v1 / 3)``: for the paper's speeds this is exactly
+    ``v1 - 0.02`` (1 -> 3 cm/s Mico, 3 -> 5 cm/s UR5); the ``v1 / 3`` floor keeps the pad
+    moving forward when a speed scale brings v1 to 3 cm/s or below.
+    """
+    v1 = float(end_speed_mps)
+    return max(v1 - VARYSPEED_GAIN_MPS, v1 / 3.0)
+
+
+def parameter_robot(robot: str) -> str:
+    """The robot whose scenario parameters ``robot`` uses (itself, or its alias)."""
+    name = PARAMETER_ALIASES.get(robot, robot)
+    if name not in DISTANCE_RANGE_M:
+        known = ", ".join(sorted([*DISTANCE_RANGE_M, *PARAMETER_ALIASES]))
+        raise DyngraspError(f"no scenario parameters for robot {robot!r}: choose one of {known}")
+    return name
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario of the paper.
+
+    ``path`` is the path family (``"chord"``, ``"circle"`` or ``"sine"``),
+    ``speeds_mps`` the (robot, speed m/s) pairs (for varyspeed: the final speed),
+    ``varying_speed`` / ``z_motion`` / ``obstacles`` / ``slab`` switch the scenario's
+    extras on.
+    """
+
+    name: str
+    path: str
+    description: str
+    speeds_mps: tuple[tuple[str, float], ...]
+    varying_speed: bool = False
+    z_motion: bool = False
+    obstacles: bool = False
+    slab: bool = False
+
+    def speed_mps(self, robot: str, speed_scale: float = 1.0) -> float:
+        """The task speed (m/s) for ``robot``, multiplied by ``speed_scale``."""
+        if (
+            isinstance(speed_scale, bool)
+            or not isinstance(speed_scale, numbers.Real)
+            or not math.isfinite(speed_scale)
+        ):
+            raise DyngraspError(f"speed scale must be a finite number, got {speed_scale!r}")
+        if speed_scale <= 0:
+            raise DyngraspError(f"speed scale must be > 0, got {speed_scale!r}")
+        return dict(self.speeds_mps)[parameter_robot(robot)] * float(speed_scale)
+
+    def distance_range_m(self, robot: str) -> tuple[float, float]:
+        """The range (m) of the distance r from the base for ``robot``."""
+        return DISTANCE_RANGE_M[parameter_robot(robot)]
+
+    @property
+    def length_m(self) -> float:
+        """Path length l (m)."""
+        return LENGTH_M
+
+
+def _speeds(mico: float, ur5: float) -> tuple[tuple[str, float], ...]:
+    return (("mico", mico), ("ur5", ur5))
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in [
+        Scenario("linear", PATH_CHORD, "linear motion at constant speed", _speeds(0.03, 0.05)),
+        Scenario(
+            "obstacles",
+            PATH_CHORD,
+            "linear motion among 3 static obstacles",
+            _speeds(0.03, 0.05),
+            obstacles=True,
+        ),
+        Scenario(
+            "slab",
+            PATH_CHORD,
+            "linear motion under a top slab",
+            _speeds(0.02, 0.03),
+            slab=True,
+        ),
+        Scenario(
+            "zmotion",
+            PATH_CHORD,
+            "linear motion with the pad height changing linearly",
+            _speeds(0.03, 0.05),
+            z_motion=True,
+        ),
+        Scenario(
+            "varyspeed",
+            PATH_CHORD,
+            "linear motion at constant acceleration",
+            _speeds(0.03, 0.05),
+            varying_speed=True,
+        ),
+        Scenario("circular", PATH_CIRCLE, "circular arc about the base", _speeds(0.02, 0.03)),
+        Scenario("sinusoid", PATH_SINE, "linear motion plus a lateral sine", _speeds(0.01, 0.01)),
+    ]
+}
+
+
+def scenario_names() -> list[str]:
+    """The seven scenario names in the paper's order."""
+    return list(SCENARIOS)
+
+
+def get_scenario(name: str) -> Scenario:
+    """The scenario called ``name``; a clear error lists the known names otherwise."""
+    try:
+        return SCENARIOS[name]
+    except (KeyError, TypeError):
+        raise DyngraspError(
+            f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}"
+        ) from None
