@@ -1,0 +1,69 @@
+import numpy as np
+import pytest
+
+from dyngrasp.geometry import (
+    Pose,
+    angle_between_rotations,
+    axis_angle_matrix,
+    invert_transform,
+    matrix_to_quat,
+    matrix_to_rpy,
+    quat_multiply,
+    quat_to_matrix,
+    rpy_to_matrix,
+    transform_points,
+    wrap_angle,
+)
+from scipy.spatial.transform import Rotation
+
+
+def test_quaternion_matrix_round_trip_matches_scipy():
+    rng = np.random.default_rng(0)
+    q = Rotation.random(500, random_state=1).as_quat()  # xyzw
+    m = quat_to_matrix(q)
+    np.testing.assert_allclose(m, Rotation.from_quat(q).as_matrix(), atol=1e-12)
+    back = matrix_to_quat(m)
+    q_pos = np.where(q[:, 3:] < 0, -q, q)
+    np.testing.assert_allclose(back, q_pos, atol=1e-9)
+    assert rng is not None
+
+
+def test_quat_multiply_is_rotation_composition():
+    a = Rotation.random(50, random_state=2)
+    b = Rotation.random(50, random_state=3)
+    prod = quat_multiply(a.as_quat(), b.as_quat())
+    np.testing.assert_allclose(quat_to_matrix(prod), (a * b).as_matrix(), atol=1e-12)
+
+
+def test_rpy_matches_urdf_convention_and_inverts():
+    rpy = np.array([[0.3, -0.4, 1.2], [-2.0, 0.1, 3.0]])
+    expected = Rotation.from_euler("xyz", rpy).as_matrix()  # extrinsic x, y, z = URDF rpy
+    np.testing.assert_allclose(rpy_to_matrix(rpy), expected, atol=1e-12)
+    np.testing.assert_allclose(matrix_to_rpy(rpy_to_matrix(rpy)), rpy, atol=1e-12)
+
+
+def test_wrap_angle_is_periodic_and_half_open():
+    a = np.array([-np.pi, np.pi, 3 * np.pi, -7.0, 0.5])
+    w = wrap_angle(a)
+    assert np.all(w >= -np.pi) and np.all(w < np.pi)
+    np.testing.assert_allclose(np.cos(w), np.cos(a), atol=1e-12)
+    np.testing.assert_allclose(np.sin(w), np.sin(a), atol=1e-12)
+
+
+def test_transforms_invert_and_compose():
+    r = axis_angle_matrix(np.array([1.0, 2.0, 3.0]), 0.7)
+    t = np.eye(4)
+    t[:3, :3] = r
+    t[:3, 3] = [0.1, -0.2, 0.3]
+    np.testing.assert_allclose(invert_transform(t) @ t, np.eye(4), atol=1e-12)
+    p = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(transform_points(t, p)[0], [0.1, -0.2, 0.3])
+    pose = Pose.from_matrix(t)
+    np.testing.assert_allclose((pose @ pose.inverse()).matrix(), np.eye(4), atol=1e-12)
+    assert angle_between_rotations(r, r) == pytest.approx(0.0, abs=1e-6)
+    assert angle_between_rotations(np.eye(3), r) == pytest.approx(0.7)
+
+
+def test_pose_from_list_rejects_wrong_length():
+    with pytest.raises(ValueError, match="7 numbers"):
+        Pose.from_list([0, 0, 0])
