@@ -1,0 +1,66 @@
+"""Predictor construction by name, as the pipeline presets and the CLI spell them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.prediction.base import Predictor
+from dyngrasp.prediction.kalman import KalmanPredictor
+from dyngrasp.prediction.simple import (
+    ConstantVelocityPredictor,
+    LastPosePredictor,
+    OraclePredictor,
+)
+
+__all__ = ["PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
+
+PREDICTOR_NAMES = ("kf", "kf-cv", "kf-ca", "cv", "none", "oracle")
+"""Names accepted by :func:`make_predictor`."""
+
+KF_DEFAULT_MODEL = "ca"
+"""Model behind ``'kf'``: constant acceleration, as the original code used.
+
+It measured better on the synthetic conveyor tracks (:mod:`dyngrasp.prediction.tuning`):
+tuning objective (mean 1 s error over kinds, 0 and 5 mm noise) 3.8 mm against 4.5 mm for
+cv. Without noise it is 4x better on circles (0.6 vs 2.7 mm at 1 s) and 20x on the speed
+ramp (0.1 vs 1.8 mm), where cv lags; with 5 mm noise its mean 1 s error is lower on
+four of the five kinds (sinusoid 7.8 vs 8.8 mm) and higher on the vertical-drift line
+(6.6 vs 6.2 mm). Its cost: a larger 2 s p95 on the short 5 cm/s tracks (ramp 21.5 vs
+17.1 mm, vertical drift 22.2 vs 14.8 mm), from the seconds after start-up while the
+acceleration estimate settles."""
+
+
+class UnknownPredictorError(DyngraspError, ValueError):
+    """An unknown predictor name (a :class:`DyngraspError` and a :class:`ValueError`)."""
+
+
+def make_predictor(name: str, **kw: Any) -> Predictor:
+    """A new predictor by ``name``; keyword arguments go to its constructor.
+
+    * ``'kf'``: the default Kalman filter, model :data:`KF_DEFAULT_MODEL`;
+    * ``'kf-cv'`` / ``'kf-ca'``: :class:`KalmanPredictor` with model cv / ca;
+    * ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
+    * ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);
+    * ``'oracle'``: :class:`OraclePredictor`, requires ``fn=`` (time -> true Pose).
+
+    Raises :class:`UnknownPredictorError` for any other name.
+    """
+    key = str(name).strip().lower()
+    if key == "kf":
+        return KalmanPredictor(model=kw.pop("model", KF_DEFAULT_MODEL), **kw)
+    if key == "kf-cv":
+        return KalmanPredictor(model="cv", **kw)
+    if key == "kf-ca":
+        return KalmanPredictor(model="ca", **kw)
+    if key == "cv":
+        return ConstantVelocityPredictor(**kw)
+    if key == "none":
+        return LastPosePredictor(**kw)
+    if key == "oracle":
+        if "fn" not in kw:
+            raise DyngraspError("predictor 'oracle' needs fn=<function of time returning a Pose>")
+        return OraclePredictor(**kw)
+    raise UnknownPredictorError(
+        f"unknown predictor {name!r}; choose one of: {', '.join(PREDICTOR_NAMES)}"
+    )
