@@ -1,1 +1,26 @@
-"""dyngrasp.robots"""
+"""Robots: specs from published facts, generated URDFs, batched FK/Jacobians and IK.
+
+``get_robot("ur5" | "mico" | "panda")`` gives a :class:`RobotSpec`; :func:`fk`,
+:func:`link_frames` and :func:`jacobian` evaluate its chain for many configurations at
+once; :func:`solve_ik` returns every IK solution of many TCP targets.
+"""
+
+from dyngrasp.robots.from_urdf import robot_from_urdf
+from dyngrasp.robots.ik import nearest_equivalent, solve_ik
+from dyngrasp.robots.kinematics import fk, jacobian, link_frames
+from dyngrasp.robots.registry import get_robot, robot_info, robot_names, write_urdf
+from dyngrasp.robots.spec import RobotSpec
+
+__all__ = [
+    "RobotSpec",
+    "fk",
+    "get_robot",
+    "jacobian",
+    "link_frames",
+    "nearest_equivalent",
+    "robot_from_urdf",
+    "robot_info",
+    "robot_names",
+    "solve_ik",
+    "write_urdf",
+]

@@ -1,0 +1,284 @@
+"""Inverse kinematics of the TCP: closed form for UR arms, damped least squares otherwise.
+
+Targets are TCP poses (M, 4, 4) in the base frame. IK is kinematic only: solutions respect
+joint limits but are not checked for collisions. :func:`solve_ik` is the one entry point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dyngrasp.geometry import invert_transform, matrix_to_quat, wrap_angle
+from dyngrasp.robots.kinematics import chain, fk, fk_jacobian
+from dyngrasp.robots.spec import RobotSpec
+
+__all__ = ["nearest_equivalent", "solve_ik", "ur_ik", "ur_ik_candidates"]
+
+POSITION_TOL_M = 1e-4
+ORIENTATION_TOL_RAD = 1e-3
+TWO_PI = 2.0 * np.pi
+
+
+def _targets(targets) -> np.ndarray:
+    t = np.asarray(targets, dtype=float)
+    return t.reshape(1, 4, 4) if t.shape == (4, 4) else t.reshape(-1, 4, 4)
+
+
+def _clip_cos(c: np.ndarray, ok: np.ndarray, slack: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """Cosines clamped to [-1, 1]; values beyond ``1 + slack`` mark the solution invalid."""
+    return np.clip(c, -1.0, 1.0), ok & (np.abs(c) <= 1.0 + slack)
+
+
+def _dh(theta: np.ndarray, d: float, a: float, alpha: float) -> np.ndarray:
+    """Standard DH transforms Rz(theta) Tz(d) Tx(a) Rx(alpha), batched over theta."""
+    c, s = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    t = np.zeros(theta.shape + (4, 4))
+    t[..., 0, 0], t[..., 0, 1], t[..., 0, 2], t[..., 0, 3] = c, -s * ca, s * sa, a * c
+    t[..., 1, 0], t[..., 1, 1], t[..., 1, 2], t[..., 1, 3] = s, c * ca, -c * sa, a * s
+    t[..., 2, 1], t[..., 2, 2], t[..., 2, 3] = sa, ca, d
+    t[..., 3, 3] = 1.0
+    return t
+
+
+def ur_ik_candidates(
+    spec: RobotSpec, targets, singular_theta6: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """All 8 closed-form UR branches for each target TCP pose.
+
+    Returns ``q`` (M, 8, 6) with angles in [-pi, pi) and ``ok`` (M, 8), False where a
+    branch does not exist (target out of reach). Branches: shoulder left/right (theta1),
+    wrist up/down (theta5), elbow up/down (theta3). At a wrist singularity
+    (sin theta5 = 0) only theta4 + theta6 is determined; theta6 is then set to
+    ``singular_theta6`` (rad).
+    """
+    d, a, alpha = spec.ur_dh
+    t = _targets(targets)
+    m = t.shape[0]
+    flange = t @ invert_transform(chain(spec).tail) @ _dh(np.zeros(()), d[5], 0.0, 0.0)
+    p6, r6 = flange[:, :3, 3], flange[:, :3, :3]
+    p5 = p6 - d[5] * r6[:, :, 2]
+
+    q = np.zeros((m, 2, 2, 2, 6))
+    ok = np.ones((m, 2, 2, 2), dtype=bool)
+    # theta1: the wrist centre p5 lies in the plane z1 . p = d4.
+    rxy = np.hypot(p5[:, 0], p5[:, 1])
+    ratio = np.where(rxy > 1e-12, d[3] / np.maximum(rxy, 1e-12), 2.0)
+    ratio, ok1 = _clip_cos(ratio, np.ones(m, bool))
+    psi = np.arctan2(p5[:, 1], p5[:, 0])
+    th1 = psi[:, None] + np.pi / 2 + np.array([1.0, -1.0]) * np.arccos(ratio)[:, None]
+    ok &= ok1[:, None, None, None]
+    # theta5: z1 . p6 = d4 + d6 cos(theta5).
+    s1, c1 = np.sin(th1), np.cos(th1)
+    z1p6 = p6[:, 0, None] * s1 - p6[:, 1, None] * c1
+    c5, ok5 = _clip_cos((z1p6 - d[3]) / d[5], np.ones((m, 2), bool))
+    th5 = np.arccos(c5)[:, :, None] * np.array([1.0, -1.0])
+    ok &= ok5[:, :, None, None]
+    # theta6 from z1 expressed in the flange frame: (s5 c6, -s5 s6, c5).
+    x6, y6 = r6[:, :, 0], r6[:, :, 1]
+    zx = (x6[:, 0, None] * s1 - x6[:, 1, None] * c1)[:, :, None]
+    zy = (y6[:, 0, None] * s1 - y6[:, 1, None] * c1)[:, :, None]
+    s5 = np.sin(th5)
+    singular = np.abs(s5) < 1e-9
+    s5 = np.where(singular, 1.0, s5)
+    th6 = np.where(singular, singular_theta6, np.arctan2(-zy / s5, zx / s5))
+    # theta2..4: planar 2R arm in frame 1 reaching the origin of frame 4.
+    t01 = _dh(th1, d[0], a[0], alpha[0])[:, :, None]
+    t45 = _dh(th5, d[4], a[4], alpha[4])
+    t56 = _dh(th6, d[5], a[5], alpha[5])
+    t14 = invert_transform(t01) @ flange[:, None, None] @ invert_transform(t45 @ t56)
+    px, py = t14[..., 0, 3], t14[..., 1, 3]
+    c3, ok3 = _clip_cos((px**2 + py**2 - a[1] ** 2 - a[2] ** 2) / (2 * a[1] * a[2]), ok[..., 0])
+    ok = ok3[..., None] & ok
+    th3 = np.arccos(c3)[..., None] * np.array([1.0, -1.0])
+    th2 = np.arctan2(py, px)[..., None] - np.arctan2(a[2] * np.sin(th3), a[1] + a[2] * np.cos(th3))
+    th234 = np.arctan2(t14[..., 1, 0], t14[..., 0, 0])[..., None]
+    th4 = th234 - th2 - th3
+    q[..., 0] = th1[:, :, None, None]
+    q[..., 1] = th2
+    q[..., 2] = th3
+    q[..., 3] = th4
+    q[..., 4] = th5[:, :, :, None]
+    q[..., 5] = th6[:, :, :, None]
+    return wrap_angle(q).reshape(m, 8, 6), ok.reshape(m, 8)
+
+
+def nearest_equivalent(spec: RobotSpec, q, reference) -> np.ndarray:
+    """Shift each revolute joint of ``q`` (..., dof) by a multiple of 2 pi to the value
+    within ``[lower, upper]`` nearest ``reference`` (dof,) or (..., dof). A joint whose
+    range holds no equivalent is left unchanged (check limits afterwards)."""
+    q = np.asarray(q, dtype=float)
+    ref = np.broadcast_to(np.asarray(reference, dtype=float), q.shape)
+    best = q + TWO_PI * np.round((ref - q) / TWO_PI)
+    lo = q + TWO_PI * np.ceil((spec.lower - q) / TWO_PI - 1e-12)
+    hi = q + TWO_PI * np.floor((spec.upper - q) / TWO_PI + 1e-12)
+    feasible = lo <= hi + 1e-12
+    return np.where(feasible, np.clip(best, lo, hi), q)
+
+
+def _within_limits(spec: RobotSpec, q: np.ndarray, eps: float = 1e-9) -> np.ndarray:
+    return np.all((q >= spec.lower - eps) & (q <= spec.upper + eps), axis=-1)
+
+
+def _rotation_vector(r: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) (axis times angle, rad) of rotations (..., 3, 3)."""
+    vee = 0.5 * np.stack(
+        [r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]],
+        axis=-1,
+    )
+    cos = np.clip(0.5 * (np.trace(r, axis1=-2, axis2=-1) - 1.0), -1.0, 1.0)
+    sin = np.linalg.norm(vee, axis=-1)
+    angle = np.arctan2(sin, cos)
+    scale = np.where(sin > 1e-12, angle / np.maximum(sin, 1e-12), 1.0)
+    out = vee * scale[..., None]
+    near_pi = cos < -0.9
+    if np.any(near_pi):
+        quat = matrix_to_quat(r[near_pi])
+        n = np.linalg.norm(quat[:, :3], axis=-1, keepdims=True)
+        out[near_pi] = quat[:, :3] / n * 2.0 * np.arctan2(n, quat[:, 3:])
+    return out
+
+
+def _pose_error(t: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position error (..., 3) m and rotation vector (..., 3) rad, both in the base frame,
+    taking ``t`` to ``target``."""
+    dp = target[..., :3, 3] - t[..., :3, 3]
+    r = target[..., :3, :3] @ np.swapaxes(t[..., :3, :3], -1, -2)
+    return dp, _rotation_vector(r)
+
+
+def _accurate(spec, q, target, pos_tol, rot_tol) -> np.ndarray:
+    dp, dr = _pose_error(fk(spec, q), target)
+    return (np.linalg.norm(dp, axis=-1) <= pos_tol) & (np.linalg.norm(dr, axis=-1) <= rot_tol)
+
+
+def ur_ik(
+    spec: RobotSpec,
+    targets,
+    reference=None,
+    pos_tol: float = 1e-6,
+    rot_tol: float = 1e-5,
+) -> list[np.ndarray]:
+    """Closed-form UR IK: per target an array (k, 6) of distinct solutions within limits.
+
+    Each solution is shifted by multiples of 2 pi to the equivalent nearest ``reference``
+    (dof,) (default: angles in [-pi, pi)); at a wrist singularity theta6 keeps the
+    reference's value (default 0). Branches whose FK misses the target by more
+    than ``pos_tol`` m or ``rot_tol`` rad (numerically degenerate) are dropped.
+    """
+    t = _targets(targets)
+    q, ok = ur_ik_candidates(spec, t, 0.0 if reference is None else float(reference[5]))
+    if reference is not None:
+        q = nearest_equivalent(spec, q, reference)
+    ok &= _within_limits(spec, q)
+    flat_ok = ok.reshape(-1)
+    good = np.zeros_like(flat_ok)
+    if flat_ok.any():
+        tt = np.repeat(t, 8, axis=0)[flat_ok]
+        good[flat_ok] = _accurate(spec, q.reshape(-1, 6)[flat_ok], tt, pos_tol, rot_tol)
+    good = good.reshape(ok.shape)
+    return [_distinct(spec, q[i][good[i]]) for i in range(t.shape[0])]
+
+
+def _distinct(spec: RobotSpec, q: np.ndarray, tol: float = 1e-4) -> np.ndarray:
+    """Rows of ``q`` (k, dof) without later near-duplicates (max joint difference < ``tol``)."""
+    q = q.reshape(-1, spec.dof)
+    close = np.abs(q[:, None] - q[None]).max(axis=-1) < tol
+    return q[~np.triu(close, k=1).any(axis=0)]
+
+
+def _limit(spec: RobotSpec, q: np.ndarray) -> np.ndarray:
+    """Clip limited joints; keep continuous joints in their [-2 pi, 2 pi] planning range."""
+    wrapped = np.where(np.abs(q) > TWO_PI, wrap_angle(q), q)
+    return np.where(spec.continuous, wrapped, np.clip(q, spec.lower, spec.upper))
+
+
+def dls_ik(
+    spec: RobotSpec,
+    targets,
+    seeds,
+    pos_tol: float = POSITION_TOL_M,
+    rot_tol: float = ORIENTATION_TOL_RAD,
+    max_iters: int = 200,
+    damping: float = 0.01,
+    max_step: float = 1.0,
+    stall_iters: int = 20,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Damped-least-squares IK from every seed to every target, all at once.
+
+    ``targets`` (M, 4, 4), ``seeds`` (S, dof). Iterates ``dq = J^T (J J^T + l^2 I)^-1 e``
+    (e = position error in m and rotation vector in rad, base frame), each step at most
+    ``max_step`` rad in norm, joint limits enforced after every step. A problem stops when
+    it is 100x inside the tolerance, when its error (in tolerances) has not fallen by 10%
+    for ``stall_iters`` iterations, or after ``max_iters``. Returns ``q`` (M, S, dof) and ``ok``
+    (M, S): within ``pos_tol`` m and ``rot_tol`` rad.
+    """
+    t = _targets(targets)
+    seeds = np.asarray(seeds, dtype=float).reshape(-1, spec.dof)
+    m, s = t.shape[0], seeds.shape[0]
+    q = _limit(spec, np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof).copy())
+    tt = np.repeat(t, s, axis=0)
+    active = np.arange(q.shape[0])
+    best = np.full(q.shape[0], np.inf)
+    stalled = np.zeros(q.shape[0], dtype=int)
+    eye = damping**2 * np.eye(6)
+    for _ in range(max_iters):
+        qa = q[active]
+        pose, jac = fk_jacobian(spec, qa)
+        dp, dr = _pose_error(pose, tt[active])
+        err = np.linalg.norm(dp, axis=-1) / pos_tol + np.linalg.norm(dr, axis=-1) / rot_tol
+        improved = err < 0.9 * best[active]
+        best[active] = np.minimum(best[active], err)
+        stalled[active] = np.where(improved, 0, stalled[active] + 1)
+        keep = (err > 0.01) & (stalled[active] < stall_iters)
+        active, qa, jac = active[keep], qa[keep], jac[keep]
+        if active.size == 0:
+            break
+        e = np.concatenate([dp[keep], dr[keep]], axis=-1)
+        jt = np.swapaxes(jac, 1, 2)
+        dq = (jt @ np.linalg.solve(jac @ jt + eye, e[..., None]))[..., 0]
+        norm = np.linalg.norm(dq, axis=-1, keepdims=True)
+        dq *= np.minimum(1.0, max_step / np.maximum(norm, 1e-12))
+        q[active] = _limit(spec, qa + dq)
+    ok = _accurate(spec, q, tt, pos_tol, rot_tol)
+    return q.reshape(m, s, spec.dof), ok.reshape(m, s)
+
+
+def solve_ik(
+    spec: RobotSpec,
+    targets,
+    seeds=None,
+    rng=None,
+    n_random_seeds: int = 8,
+) -> list[np.ndarray]:
+    """IK of TCP poses ``targets`` (M, 4, 4) (or one (4, 4)) in the base frame.
+
+    Returns per target an array (k, dof) of distinct solutions within joint limits,
+    possibly empty, sorted by joint-space distance to ``seeds[0]`` when seeds are given.
+    UR arms (``spec.ur_dh``) use the closed form, with each solution shifted by 2 pi
+    multiples to the equivalent nearest ``seeds[0]`` (if given). Other arms use
+    :func:`dls_ik` from ``seeds`` (S, dof) plus ``n_random_seeds`` uniform random seeds
+    drawn from ``rng`` (a Generator or seed; default seed 0, so results are reproducible),
+    accepting 1e-4 m and 1e-3 rad.
+    """
+    t = _targets(targets)
+    seeds = None if seeds is None else np.asarray(seeds, float).reshape(-1, spec.dof)
+    ref = None if seeds is None else seeds[0]
+    if spec.ur_dh is not None:
+        sols = ur_ik(spec, t, reference=ref)
+    else:
+        rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
+        lo = np.where(spec.continuous, -np.pi, spec.lower)
+        hi = np.where(spec.continuous, np.pi, spec.upper)
+        random = rng.uniform(lo, hi, size=(n_random_seeds, spec.dof))
+        all_seeds = random if seeds is None else np.vstack([seeds, random])
+        q, ok = dls_ik(spec, t, all_seeds)
+        sols = []
+        for i in range(t.shape[0]):
+            qi = q[i][ok[i]]
+            if ref is not None:
+                qi = nearest_equivalent(spec, qi, ref)
+            sols.append(_distinct(spec, qi, tol=1e-3))
+    if ref is not None:
+        sols = [s[np.argsort(np.linalg.norm(s - ref, axis=-1), kind="stable")] for s in sols]
+    return sols

@@ -1,0 +1,144 @@
+"""The robots dyngrasp knows by name: ``ur5``, ``mico`` and ``panda``.
+
+Panda is pybullet_data's ``franka_panda/panda.urdf`` read by :func:`robot_from_urdf`: arm
+joints ``panda_joint1..7``, gripper ``panda_finger_joint1/2`` (0 .. 0.04 m each, stroke
+0.08 m), TCP ``panda_grasptarget`` (0.105 m past ``panda_hand`` along its z, between the
+fingertips; z approach, y closing, as our TCP convention wants; a URDF without that link
+gets it added at the same offset in a cached copy). Franka's published
+acceleration limits 15, 7.5, 10, 12.5, 15, 20, 20 rad/s^2; gripper force 70 N (the Franka
+Hand's continuous force); pads about 20 mm long; back-off 0.05 m; home the usual "ready"
+pose ``[0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4]``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.paths import atomic_write_text
+from dyngrasp.robots.from_urdf import robot_from_urdf
+from dyngrasp.robots.kinematics import parse_joints
+from dyngrasp.robots.mico import mico_spec, mico_urdf
+from dyngrasp.robots.spec import RobotSpec
+from dyngrasp.robots.ur5 import ur5_spec, ur5_urdf
+from dyngrasp.robots.urdf import cached_urdf, joint_xml, link_xml
+
+PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+PANDA_ACCELERATION = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+
+def panda_urdf_path() -> Path:
+    """pybullet_data's Franka Panda URDF."""
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
+
+
+PANDA_TCP_OFFSET_M = 0.105
+"""Distance (m) from ``panda_hand`` to the fingertip centre along the hand's z."""
+
+
+def _panda_with_grasptarget(path: Path) -> Path:
+    """A cached copy of the Panda URDF with ``panda_grasptarget`` added (older pybullet)."""
+    text = path.read_text().replace("package://meshes/", f"{path.parent / 'meshes'}/")
+    extra = "\n".join(
+        [
+            link_xml("panda_grasptarget", 0.0),
+            joint_xml(
+                "panda_grasptarget_hand",
+                "fixed",
+                "panda_hand",
+                "panda_grasptarget",
+                (0.0, 0.0, PANDA_TCP_OFFSET_M),
+            ),
+        ]
+    )
+    return cached_urdf("panda", text.replace("</robot>", extra + "\n</robot>"))
+
+
+def panda_spec() -> RobotSpec:
+    """The Franka Panda with its hand, from pybullet_data."""
+    path = panda_urdf_path()
+    if "panda_grasptarget" not in {j.child for j in parse_joints(path).values()}:
+        path = _panda_with_grasptarget(path)
+    return robot_from_urdf(
+        path,
+        arm_joints=[f"panda_joint{i}" for i in range(1, 8)],
+        gripper_joints=["panda_finger_joint1", "panda_finger_joint2"],
+        tcp_link="panda_grasptarget",
+        backoff_m=0.05,
+        home=PANDA_HOME,
+        finger_depth_m=0.02,
+        gripper_force_n=70.0,
+        max_acceleration=PANDA_ACCELERATION,
+        name="panda",
+    )
+
+
+_ROBOTS = {"ur5": ur5_spec, "mico": mico_spec, "panda": panda_spec}
+
+
+def robot_names() -> list[str]:
+    """Names accepted by :func:`get_robot`."""
+    return list(_ROBOTS)
+
+
+def get_robot(name: str) -> RobotSpec:
+    """A fresh spec of robot ``name`` (its URDF generated or reused from the cache)."""
+    if name not in _ROBOTS:
+        raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
+    return _ROBOTS[name]()
+
+
+def urdf_text(name: str) -> str:
+    """The URDF of robot ``name``; Panda's with absolute mesh paths so it loads anywhere."""
+    if name == "ur5":
+        return ur5_urdf()
+    if name == "mico":
+        return mico_urdf()
+    if name == "panda":
+        path = panda_urdf_path()
+        return path.read_text().replace("package://meshes/", f"{path.parent / 'meshes'}/")
+    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
+
+
+def write_urdf(name: str, out_path) -> Path:
+    """Write robot ``name``'s URDF to ``out_path``; returns the path."""
+    out_path = Path(out_path)
+    text = urdf_text(name)
+    if out_path.parent and not out_path.parent.exists():
+        raise DyngraspError(f"directory {out_path.parent} does not exist")
+    atomic_write_text(out_path, text)
+    return out_path
+
+
+def robot_info(spec: RobotSpec) -> dict:
+    """A JSON-ready summary of ``spec`` (SI units, radians)."""
+
+    def listed(a: np.ndarray) -> list:
+        return [v.item() for v in np.asarray(a)]
+
+    return {
+        "name": spec.name,
+        "urdf_path": str(spec.urdf_path),
+        "base_link": spec.base_link,
+        "joint_names": list(spec.arm_joints),
+        "gripper_joints": list(spec.gripper_joints),
+        "lower": listed(spec.lower),
+        "upper": listed(spec.upper),
+        "max_velocity": listed(spec.max_velocity),
+        "max_acceleration": listed(spec.max_acceleration),
+        "max_effort": listed(spec.max_effort),
+        "continuous": listed(spec.continuous),
+        "home": listed(spec.home),
+        "tcp_link": spec.tcp_link,
+        "backoff_m": spec.backoff_m,
+        "stroke_m": spec.stroke_m,
+        "finger_depth_m": spec.finger_depth_m,
+        "gripper_open": listed(spec.gripper_open),
+        "gripper_closed": listed(spec.gripper_closed),
+        "gripper_force_n": spec.gripper_force_n,
+        "finger_speed_mps": spec.finger_speed_mps,
+    }
