@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from dyngrasp.geometry import (
     Pose,
@@ -14,7 +15,6 @@ from dyngrasp.geometry import (
     transform_points,
     wrap_angle,
 )
-from scipy.spatial.transform import Rotation
 
 
 def test_quaternion_matrix_round_trip_matches_scipy():

@@ -1,3 +1,10 @@
-from dyngrasp.objects.registry import OBJECTS, OBSTACLE_NAMES, ObjectSpec, Primitive, get_object, object_names
+from dyngrasp.objects.registry import (
+    OBJECTS,
+    OBSTACLE_NAMES,
+    ObjectSpec,
+    Primitive,
+    get_object,
+    object_names,
+)
 
 __all__ = ["OBJECTS", "OBSTACLE_NAMES", "ObjectSpec", "Primitive", "get_object", "object_names"]

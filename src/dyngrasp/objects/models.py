@@ -191,13 +191,13 @@ def _mesh_model(spec: ObjectSpec) -> ObjectModel:
         os.replace(tmp, collision)
     lo, hi = mesh.bounds
     vis = (
-        "    <visual>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n"
+        '    <visual>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
         f'      <geometry><mesh filename="{visual}" scale="1 1 1"/></geometry>\n'
         '      <material name="c"><color rgba="0.85 0.45 0.1 1"/></material>\n'
         "    </visual>\n"
     )
     col = (
-        "    <collision>\n      <origin xyz=\"0 0 0\" rpy=\"0 0 0\"/>\n"
+        '    <collision>\n      <origin xyz="0 0 0" rpy="0 0 0"/>\n'
         f'      <geometry><mesh filename="{collision}" scale="1 1 1"/></geometry>\n'
         "    </collision>\n"
     )

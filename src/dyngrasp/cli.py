@@ -1,0 +1,249 @@
+"""The ``dyngrasp`` command line. Every command prints JSON with ``--json``; bad input gets
+one line on stderr naming the problem and the fix, and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from dyngrasp.errors import DyngraspError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        sys.stderr.write(f"dyngrasp: error: {message} (see --help)\n")
+        raise SystemExit(2)
+
+
+def _print(obj, as_json: bool, text: str | None = None) -> None:
+    if as_json or text is None:
+        print(json.dumps(obj, indent=2))
+    else:
+        print(text)
+
+
+def _positive_int(s: str) -> int:
+    v = int(s)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s}")
+    return v
+
+
+def _positive_float(s: str) -> float:
+    v = float(s)
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {s}")
+    return v
+
+
+# ---------------------------------------------------------------------------- robot
+def cmd_robot(a) -> None:
+    from dyngrasp.robots import get_robot, robot_info, write_urdf
+
+    if a.robot_cmd == "urdf":
+        _check_writable(a.out)
+        write_urdf(a.robot, a.out)
+        print(a.out)
+    else:
+        info = robot_info(get_robot(a.robot))
+        text = "\n".join(f"{k}: {v}" for k, v in info.items())
+        _print(info, a.json, text)
+
+
+# ---------------------------------------------------------------------------- objects
+def cmd_objects(a) -> None:
+    from dyngrasp.objects import OBJECTS
+
+    rows = [
+        {"name": o.name, "extents_m": list(o.extents), "mass_kg": o.mass, "ycb": o.ycb}
+        for o in OBJECTS.values()
+    ]
+    text = "\n".join(
+        f"{r['name']:16s} {' x '.join(f'{e:.3f}' for e in r['extents_m'])} m  {r['mass_kg']} kg"
+        for r in rows
+    )
+    _print(rows, a.json, text)
+
+
+# ---------------------------------------------------------------------------- tasks
+def _objects_arg(name: str) -> list[str]:
+    from dyngrasp.objects import get_object, object_names
+
+    if name == "all":
+        return object_names()
+    get_object(name)
+    return [name]
+
+
+def cmd_tasks(a) -> None:
+    from dyngrasp.motions import plot_tasks, sample_tasks, write_tasks
+
+    objs = _objects_arg(a.object)
+    _check_writable(a.out)
+    if a.plot:
+        _check_writable(a.plot)
+    tasks = sample_tasks(a.robot, a.scenario, objs, a.n, a.seed, speed_scale=a.speed_scale)
+    write_tasks(a.out, tasks)
+    if a.plot:
+        plot_tasks(tasks, a.plot)
+    _print(
+        {"tasks": len(tasks), "out": a.out, "plot": a.plot},
+        a.json,
+        f"wrote {len(tasks)} tasks to {a.out}" + (f", plot {a.plot}" if a.plot else ""),
+    )
+
+
+# ---------------------------------------------------------------------------- run
+def _task_from_args(a):
+    from dyngrasp.motions import read_tasks, sample_tasks
+
+    if a.task_file:
+        tasks = read_tasks(a.task_file)
+        if not 0 <= a.task_index < len(tasks):
+            raise DyngraspError(
+                f"--task-index {a.task_index} out of range: {a.task_file} has {len(tasks)} tasks"
+            )
+        return tasks[a.task_index]
+    return sample_tasks(a.robot, a.scenario, [a.object], a.seed + 1, 0)[a.seed]
+
+
+def _options(a, video: str | None):
+    from dyngrasp.pipeline.trial import TrialOptions
+
+    return TrialOptions(
+        method=a.method,
+        predictor=a.predictor,
+        clock=a.clock,
+        clock_scale=a.clock_scale,
+        object_kind=a.objects,
+        video=video,
+    )
+
+
+def cmd_run(a) -> None:
+    from dyngrasp.pipeline.methods import get_method
+    from dyngrasp.pipeline.trial import run_trial
+
+    get_method(a.method)
+    if a.video:
+        _check_writable(a.video)
+    task = _task_from_args(a)
+    result = run_trial(task, _options(a, a.video)).to_dict()
+    text = json.dumps(result, indent=2)
+    _print(result, a.json, text)
+
+
+def cmd_demo(a) -> None:
+    from dyngrasp.motions import sample_tasks
+    from dyngrasp.pipeline.trial import run_trial, write_result
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    task = sample_tasks("ur5", "linear", [a.object], a.seed + 1, 0)[a.seed]
+    video = out / "demo.mp4"
+    result = run_trial(task, _options(a, str(video)))
+    write_result(out / "demo.json", result)
+    summary = {
+        "success": result.success,
+        "failure_reason": result.failure_reason,
+        "grasp_time_s": result.grasp_time_s,
+        "video": str(video),
+        "result": str(out / "demo.json"),
+    }
+    _print(summary, a.json, "\n".join(f"{k}: {v}" for k, v in summary.items()))
+
+
+def _check_writable(path: str) -> None:
+    d = Path(path).expanduser().resolve().parent
+    if not d.is_dir():
+        raise DyngraspError(f"cannot write {path}: directory {d} does not exist")
+    import os
+
+    if not os.access(d, os.W_OK):
+        raise DyngraspError(f"cannot write {path}: directory {d} is not writable")
+
+
+# ---------------------------------------------------------------------------- parser
+def _add_trial_options(s: argparse.ArgumentParser) -> None:
+    s.add_argument("--method", default="simple")
+    s.add_argument("--predictor", default="kf", help="kf, kf-cv, kf-ca, cv, none, oracle")
+    s.add_argument("--clock", default="budget", choices=["budget", "measured"])
+    s.add_argument("--clock-scale", type=_positive_float, default=1.0)
+    s.add_argument(
+        "--objects",
+        default="mesh",
+        choices=["mesh", "primitive"],
+        help="YCB meshes or procedural stand-ins",
+    )
+    s.add_argument("--json", action="store_true")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="dyngrasp", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("robot", help="generated robot models")
+    rs = r.add_subparsers(dest="robot_cmd", required=True, parser_class=_Parser)
+    ru = rs.add_parser("urdf", help="write a robot's URDF")
+    ru.add_argument("--robot", required=True)
+    ru.add_argument("--out", required=True)
+    ri = rs.add_parser("info", help="joint names, limits, TCP, back-off")
+    ri.add_argument("--robot", required=True)
+    ri.add_argument("--json", action="store_true")
+    r.set_defaults(fn=cmd_robot)
+
+    o = sub.add_parser("objects", help="the object registry")
+    o.add_argument("--json", action="store_true")
+    o.set_defaults(fn=cmd_objects)
+
+    t = sub.add_parser("tasks", help="sample trial tasks into a .jsonl file")
+    t.add_argument("--robot", required=True)
+    t.add_argument("--scenario", required=True)
+    t.add_argument("--object", required=True, help="an object name or all")
+    t.add_argument("--n", type=_positive_int, required=True, help="tasks per object")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--speed-scale", type=_positive_float, default=1.0)
+    t.add_argument("--out", required=True)
+    t.add_argument("--plot", help="also draw the paths from above into this PNG")
+    t.add_argument("--json", action="store_true")
+    t.set_defaults(fn=cmd_tasks)
+
+    u = sub.add_parser("run", help="run one trial and print its result")
+    u.add_argument("--robot", default="ur5")
+    u.add_argument("--object", default="mustard_bottle")
+    u.add_argument("--scenario", default="linear")
+    u.add_argument("--seed", type=int, default=0, help="index of the sampled task (seed 0)")
+    u.add_argument("--task-file")
+    u.add_argument("--task-index", type=int, default=0)
+    u.add_argument("--video")
+    _add_trial_options(u)
+    u.set_defaults(fn=cmd_run)
+
+    d = sub.add_parser("demo", help="one UR5 linear trial with a video and a summary")
+    d.add_argument("--object", default="mustard_bottle")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--out", default="out/demo")
+    _add_trial_options(d)
+    d.set_defaults(fn=cmd_demo)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    import dyngrasp.sim.bullet  # noqa: F401  (imports PyBullet quietly: stdout stays JSON)
+
+    args = build_parser().parse_args(argv)
+    try:
+        args.fn(args)
+    except DyngraspError as e:
+        sys.stderr.write(f"dyngrasp: error: {e}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("dyngrasp: interrupted\n")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,47 @@
+"""The simulated computation clock: how much simulated time each computation costs.
+
+While the controller "thinks", the world keeps moving and the arm keeps executing its
+previous trajectory. ``budget`` (the paper's protocol) charges fixed costs: 0.135 s per
+grasp ranking, 0.01 s per IK call and 0.14 s per motion plan. ``measured`` charges the
+measured wall time of each call, times ``scale``; it depends on the machine, so trials run
+with it are reproducible only up to timing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from dyngrasp.errors import DyngraspError
+
+BUDGET_S = {"rank": 0.135, "ik": 0.01, "plan": 0.14}
+CLOCK_MODES = ("budget", "measured")
+
+
+@dataclass
+class ComputeClock:
+    """Accumulates the charge (s of simulated time) of one control cycle."""
+
+    mode: str = "budget"
+    scale: float = 1.0
+    charged_s: float = 0.0
+    wall_s: dict[str, list[float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.mode not in CLOCK_MODES:
+            raise DyngraspError(f"unknown clock {self.mode!r}: choose budget or measured")
+        if not self.scale > 0:
+            raise DyngraspError(f"--clock-scale must be > 0, got {self.scale}")
+
+    def start_cycle(self) -> None:
+        self.charged_s = 0.0
+
+    def budget(self, kind: str, count: int = 1) -> float:
+        """The budget charge of ``count`` calls of ``kind`` (rank, ik, plan)."""
+        return BUDGET_S[kind] * count
+
+    def charge(self, kind: str, wall_s: float, count: int = 1) -> float:
+        """Charge ``count`` calls of ``kind`` that took ``wall_s`` seconds of wall time."""
+        self.wall_s.setdefault(kind, []).append(wall_s)
+        cost = self.budget(kind, count) if self.mode == "budget" else wall_s * self.scale
+        self.charged_s += cost
+        return cost

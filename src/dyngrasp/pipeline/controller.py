@@ -1,0 +1,359 @@
+"""The dynamic grasping controller of Algorithm 1 (the paper, Sec. IV-A).
+
+The controller sees observations and returns commands; it never touches the physics
+simulator, so a real robot driver can drive it the same way. Two entry points:
+
+* :meth:`DynamicGraspController.observe` takes a timestamped pose of the target (5 Hz in
+  the paper's protocol) and updates the motion predictor;
+* :meth:`DynamicGraspController.cycle` runs one iteration of the loop on the latest arm
+  state and returns a :class:`Command`: a trajectory (absolute times) that replaces the
+  one being executed once the cycle's charged computation time has passed, and when to
+  close the hand.
+
+One tracking cycle: predict the object pose ``t`` ahead (t = 2/1/0 s as the end effector
+is more than 0.3 m / 0.1-0.3 m / under 0.1 m from the planned pre-grasp), convert the
+grasps to it, filter, pick the grasp whose pre-grasp and grasp IK are closest in joint
+space to the current configuration, and move toward its pre-grasp. When CANGRASP holds
+(end effector within 1.1 b and 20 degrees of the pre-grasp at the *estimated* object
+pose), the final approach is planned open loop: predict ``t' = 1 s`` ahead, move to the
+grasp to arrive then, close the hand while moving with the target, lift and hold.
+
+The hand needs time to close: the controller keeps moving with the target for
+``max(t'', closing time)``, the closing time estimated from the grasp's width and the
+finger speed (the paper's t'' = 0.1 s is shorter than any real parallel gripper closes).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dyngrasp.geometry import Pose, angle_between_rotations, make_transform
+from dyngrasp.grasps import GraspSet
+from dyngrasp.pipeline.clock import ComputeClock
+from dyngrasp.planning.retime import ruckig_to_goal
+from dyngrasp.planning.scene import PlanningScene
+from dyngrasp.planning.trajectory import JointTrajectory
+from dyngrasp.prediction import Predictor
+from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
+
+PAD_HALF_HEIGHT_M = 0.01
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of Algorithm 1 (times in s, distances in m, angles in degrees)."""
+
+    horizon_far_s: float = 2.0
+    horizon_mid_s: float = 1.0
+    horizon_near_s: float = 0.0
+    far_m: float = 0.3
+    near_m: float = 0.1
+    approach_horizon_s: float = 1.0
+    close_follow_s: float = 0.1
+    cangrasp_backoff_factor: float = 1.1
+    cangrasp_angle_deg: float = 20.0
+    lift_m: float = 0.07
+    lift_s: float = 1.0
+    hold_s: float = 2.0
+    waypoint_dt_s: float = 0.05
+    #: Largest joint step (rad) allowed between consecutive Cartesian waypoints' IK.
+    max_waypoint_jump_rad: float = 0.5
+    #: Penetration (m) tolerated between the open gripper and the target at the grasp.
+    grasp_margin_m: float = 0.003
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """The arm as measured at time ``t`` (s): joints (rad) and joint velocities (rad/s)."""
+
+    t: float
+    q: np.ndarray
+    qd: np.ndarray
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a cycle decided. ``trajectory`` (absolute times) replaces the current one
+    ``compute_s`` seconds after the observation; ``close_at`` (s) is when to close the
+    hand; ``done_at`` (s) is when the grasp attempt is over and success can be judged."""
+
+    compute_s: float
+    trajectory: JointTrajectory | None = None
+    close_at: float | None = None
+    done_at: float | None = None
+
+
+@dataclass
+class ControllerStats:
+    num_ik_calls: int = 0
+    num_replans: int = 0
+    num_grasp_switches: int = 0
+    num_cycles: int = 0
+    reachable_cycles: int = 0
+    grasp_time_s: float | None = None
+    cycle_ms: list[float] = field(default_factory=list)
+    plan_ms: list[float] = field(default_factory=list)
+
+
+def joint_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Euclidean joint-space distance (rad) between configurations (broadcasting)."""
+    return np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
+
+
+class DynamicGraspController:
+    """Algorithm 1 for one target object.
+
+    ``grasps`` are in the object frame; ``filter_grasps(grasps, object_pose, rng)`` returns
+    indices of the grasps to try this cycle (all by default); ``rank_charged`` says
+    whether filtering is a ranking that the clock charges.
+    """
+
+    def __init__(
+        self,
+        robot: RobotSpec,
+        grasps: GraspSet,
+        predictor: Predictor,
+        scene: PlanningScene,
+        object_name: str,
+        object_bottom_z: float,
+        config: ControllerConfig | None = None,
+        clock: ComputeClock | None = None,
+        filter_grasps: Callable | None = None,
+        rank_charged: bool = False,
+        seed: int = 0,
+    ) -> None:
+        self.robot = robot
+        self.grasps = grasps
+        self.predictor = predictor
+        self.scene = scene
+        self.object_name = object_name
+        self.object_bottom_z = object_bottom_z
+        self.cfg = config or ControllerConfig()
+        self.clock = clock or ComputeClock()
+        self.filter_grasps = filter_grasps or (lambda g, pose, rng: np.arange(len(g)))
+        self.rank_charged = rank_charged
+        self.rng = np.random.default_rng(seed)
+        self.stats = ControllerStats()
+        self.phase = "track"
+        self.current: int | None = None
+        self.planned_pregrasp: np.ndarray | None = None
+        self.trajectory = JointTrajectory.hold(robot.home)
+
+    # ------------------------------------------------------------------ perception
+    def observe(self, t: float, pose: Pose | None) -> None:
+        """A measured target pose at time ``t`` (None: not detected this frame)."""
+        if pose is not None:
+            self.predictor.update(t, pose)
+
+    def pose_at(self, t: float) -> Pose:
+        """The predicted object pose at absolute time ``t``."""
+        return self.predictor.predict(max(0.0, t - self.predictor.last_time))
+
+    # ------------------------------------------------------------------ the loop
+    def cycle(self, arm: ArmState) -> Command:
+        """One iteration of Algorithm 1 at time ``arm.t``."""
+        if self.phase != "track" or not self.predictor.ready:
+            return Command(compute_s=0.0)
+        wall0 = time.perf_counter()
+        self.clock.start_cycle()
+        self.stats.num_cycles += 1
+        if self._can_grasp(arm):
+            cmd = self._plan_final_approach(arm)
+            if cmd is not None:
+                self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
+                return cmd
+        cmd = self._track(arm)
+        self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
+        return cmd
+
+    def _horizon(self, arm: ArmState) -> float:
+        if self.planned_pregrasp is None:
+            return self.cfg.horizon_far_s
+        ee = fk(self.robot, arm.q)
+        d = float(np.linalg.norm(ee[:3, 3] - self.planned_pregrasp[:3, 3]))
+        if d > self.cfg.far_m:
+            return self.cfg.horizon_far_s
+        if d > self.cfg.near_m:
+            return self.cfg.horizon_mid_s
+        return self.cfg.horizon_near_s
+
+    def _place_scene(self, pose: Pose) -> None:
+        """Put the target and the pad of the planning scene at the object pose ``pose``."""
+        self.scene.set_target(self.object_name, pose)
+        pad = np.array(pose.position, float)
+        pad[2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
+        self.scene.set_pad(pad)
+
+    def _track(self, arm: ArmState) -> Command:
+        horizon = self._horizon(arm)
+        predicted = self.predictor.predict(horizon)
+        obj = predicted.matrix()
+        t_rank = time.perf_counter()
+        idx = np.asarray(self.filter_grasps(self.grasps, predicted, self.rng))
+        if self.rank_charged:
+            self.clock.charge("rank", time.perf_counter() - t_rank)
+        choice = self._pick_grasp(arm.q, obj, idx, predicted)
+        if choice is None:
+            return Command(compute_s=self.clock.charged_s)
+        self.stats.reachable_cycles += 1
+        g, q_pre, _ = choice
+        if self.current is not None and g != self.current:
+            self.stats.num_grasp_switches += 1
+        self.current = g
+        self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
+        traj = self._plan_to(arm, q_pre)
+        if traj is None:
+            return Command(compute_s=self.clock.charged_s)
+        self.trajectory = traj
+        self.stats.num_replans += 1
+        return Command(compute_s=self.clock.charged_s, trajectory=traj)
+
+    def _pick_grasp(self, q_now: np.ndarray, obj: np.ndarray, idx: np.ndarray, pose: Pose):
+        """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to ``q_now``, or None."""
+        if len(idx) == 0:
+            return None
+        pre_w = obj @ self.grasps.pregrasps[idx]
+        grasp_w = obj @ self.grasps.grasps[idx]
+        t_ik = time.perf_counter()
+        targets = np.concatenate([pre_w, grasp_w])
+        sols = solve_ik(self.robot, targets, seeds=q_now[None], rng=self.rng)
+        self.stats.num_ik_calls += len(targets)
+        self.clock.charge("ik", time.perf_counter() - t_ik, count=len(targets))
+        self._place_scene(pose)
+        best = None
+        n = len(idx)
+        for k in range(n):
+            pre, grs = sols[k], sols[n + k]
+            if len(pre) == 0 or len(grs) == 0:
+                continue
+            pre = self._nearest_first(pre, q_now)
+            for q_pre in pre:
+                cost = float(joint_distance(q_pre, q_now))
+                if best is not None and cost >= best[0]:
+                    break
+                if not self.scene.free(q_pre)[0]:
+                    continue
+                q_g = self._nearest_first(grs, q_pre)[0]
+                if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
+                    continue
+                self.scene.margin = self.cfg.grasp_margin_m
+                ok = self.scene.free(q_g)[0]
+                self.scene.margin = 0.0
+                if ok:
+                    best = (cost, int(idx[k]), q_pre, q_g)
+                    break
+        return None if best is None else best[1:]
+
+    def _nearest_first(self, sols: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Solutions shifted by 2 pi multiples toward ``ref`` within limits, nearest first."""
+        sols = nearest_equivalent(self.robot, sols, ref)
+        return sols[np.argsort(joint_distance(sols, ref))]
+
+    def _plan_to(self, arm: ArmState, goal: np.ndarray) -> JointTrajectory | None:
+        """Motion to ``goal`` starting where the arm will be when the plan takes effect."""
+        t_plan = time.perf_counter()
+        t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
+        q0, v0 = self.trajectory.sample(t_apply)
+        traj = ruckig_to_goal(
+            t_apply, q0, v0, goal, self.robot.max_velocity, self.robot.max_acceleration
+        )
+        ok = traj is not None and self.scene.path_free(
+            traj.positions[:: max(1, len(traj.positions) // 40)]
+        )
+        self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
+        self.clock.charge("plan", time.perf_counter() - t_plan)
+        return traj if ok else None
+
+    # ------------------------------------------------------------------ grasping
+    def _can_grasp(self, arm: ArmState) -> bool:
+        """CANGRASP on the current estimated (not predicted) object pose."""
+        if self.current is None:
+            return False
+        est = self.predictor.predict(0.0).matrix()
+        pre = est @ self.grasps.pregrasps[self.current]
+        ee = fk(self.robot, arm.q)
+        d = float(np.linalg.norm(ee[:3, 3] - pre[:3, 3]))
+        ang = float(np.degrees(angle_between_rotations(ee, pre)))
+        return (
+            d <= self.cfg.cangrasp_backoff_factor * self.robot.backoff_m
+            and ang <= self.cfg.cangrasp_angle_deg
+        )
+
+    def closing_time_s(self, grasp: int) -> float:
+        """Time (s) the fingers need to close from open onto the grasp's width."""
+        travel = max(0.0, (self.robot.stroke_m - float(self.grasps.width_m[grasp])) / 2)
+        return travel / self.robot.finger_speed_mps + 0.1
+
+    def _plan_final_approach(self, arm: ArmState) -> Command | None:
+        """Approach, close while following the target, lift and hold: one open-loop plan."""
+        cfg = self.cfg
+        g = self.current
+        t_plan = time.perf_counter()
+        t_start = arm.t + self.clock.budget("plan")
+        t_arrive = arm.t + cfg.approach_horizon_s
+        follow = max(cfg.close_follow_s, self.closing_time_s(g))
+        q0, _ = self.trajectory.sample(t_start)
+        start = fk(self.robot, q0)
+        grasp = self.grasps.grasps[g]
+        times, poses = [0.0], [start]
+        n_app = max(2, int(np.ceil((t_arrive - t_start) / cfg.waypoint_dt_s)))
+        arrive_pose = self.pose_at(t_arrive).matrix() @ grasp
+        for k in range(1, n_app + 1):
+            s = k / n_app
+            times.append(s * (t_arrive - t_start))
+            poses.append(_interpolate_pose(start, arrive_pose, s))
+        n_follow = max(1, int(np.ceil(follow / cfg.waypoint_dt_s)))
+        for k in range(1, n_follow + 1):
+            tk = t_arrive + follow * k / n_follow
+            times.append(tk - t_start)
+            poses.append(self.pose_at(tk).matrix() @ grasp)
+        lifted_from = poses[-1]
+        n_lift = max(2, int(np.ceil(cfg.lift_s / cfg.waypoint_dt_s)))
+        for k in range(1, n_lift + 1):
+            s = k / n_lift
+            up = make_transform(np.eye(3), np.array([0.0, 0.0, cfg.lift_m * s]))
+            times.append(times[-1] + cfg.lift_s / n_lift)
+            poses.append(up @ lifted_from)
+        qs = self._cartesian_ik(q0, np.array(poses[1:]))
+        self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
+        self.clock.charge("plan", time.perf_counter() - t_plan)
+        if qs is None:
+            return None
+        traj = JointTrajectory.from_waypoints(t_start, np.array(times), np.vstack([q0, qs]))
+        self.trajectory = traj
+        self.phase = "grasping"
+        self.stats.grasp_time_s = arm.t
+        return Command(
+            compute_s=self.clock.charged_s,
+            trajectory=traj,
+            close_at=t_arrive,
+            done_at=traj.end_time + cfg.hold_s,
+        )
+
+    def _cartesian_ik(self, q0: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
+        """IK along a Cartesian path, each waypoint's solution nearest the previous one."""
+        out = []
+        q = q0
+        for pose in poses:
+            s = solve_ik(self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0)[0]
+            if len(s) == 0:
+                return None
+            q_next = self._nearest_first(s, q)[0]
+            if joint_distance(q_next, q) > self.cfg.max_waypoint_jump_rad:
+                return None
+            out.append(q_next)
+            q = q_next
+        return np.array(out)
+
+
+def _interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Pose between ``a`` and ``b`` at fraction ``s``: linear position, slerp rotation."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    rots = Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]]))
+    r = Slerp([0.0, 1.0], rots)([s]).as_matrix()[0]
+    return make_transform(r, (1 - s) * a[:3, 3] + s * b[:3, 3])

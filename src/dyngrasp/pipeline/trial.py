@@ -1,0 +1,235 @@
+"""One trial: the simulator drives the controller, and the judge decides.
+
+The loop, at 240 Hz of simulated time:
+
+* every 1/``pose_rate_hz`` s the target's pose is observed and given to the controller;
+* when the controller is idle it runs a cycle on the measured arm state; the cycle's
+  charged computation time passes in the world while the arm keeps executing its previous
+  trajectory; then the new trajectory takes over (it starts where the old one is then);
+* the pad moves along its path, the judge watches for collisions, knock-overs and physics
+  blow-ups, and after the hold it checks the lift.
+
+A trial is reproducible from its task line: the world, the planner's randomness and the
+IK seeds all derive from ``task.seed`` (the measured clock excepted).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dyngrasp import __version__
+from dyngrasp.geometry import Pose
+from dyngrasp.motions import Task, slab_pose
+from dyngrasp.objects.models import object_model
+from dyngrasp.pipeline.clock import ComputeClock
+from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
+from dyngrasp.pipeline.methods import Method, get_method, make_grasps
+from dyngrasp.planning.scene import PlanningScene
+from dyngrasp.planning.trajectory import JointTrajectory
+from dyngrasp.prediction import make_predictor
+from dyngrasp.robots import get_robot
+from dyngrasp.sim import judge
+from dyngrasp.sim.bullet import pybullet as p
+from dyngrasp.sim.world import TIME_STEP, World
+
+MONITOR_EVERY_STEPS = 8
+
+
+@dataclass(frozen=True)
+class TrialOptions:
+    """How to run a trial (not what the trial is: that is the task)."""
+
+    method: str = "simple"
+    predictor: str = "kf"
+    clock: str = "budget"
+    clock_scale: float = 1.0
+    object_kind: str = "mesh"
+    pose_rate_hz: float = 5.0
+    video: str | None = None
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """The result contract of DESIGN.md: the task's fields plus these."""
+
+    task: dict
+    method: str
+    success: bool
+    grasp_time_s: float | None
+    sim_time_s: float
+    num_grasp_switches: int
+    num_ik_calls: int
+    num_replans: int
+    failure_reason: str | None
+    planner_ms_p50: float | None
+    planner_ms_p99: float | None
+    cycle_ms_p50: float | None
+    cycle_ms_p99: float | None
+    wall_s: float
+    version: str
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        task = d.pop("task")
+        return {**task, **d}
+
+
+def _percentile(x: list[float], q: float) -> float | None:
+    return float(np.percentile(x, q)) if x else None
+
+
+def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
+    """Run one trial of ``task`` and judge it."""
+    opts = options or TrialOptions()
+    wall0 = time.perf_counter()
+    method = get_method(opts.method)
+    robot = get_robot(task.robot)
+    world = World(task, robot, object_kind=opts.object_kind)
+    scene = _planning_scene(task, robot, opts.object_kind)
+    recorder = None
+    try:
+        if opts.video:
+            from dyngrasp.sim.video import VideoRecorder
+
+            recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
+        ctrl = _controller(task, robot, method, opts, world, scene)
+        success, reason = _drive(world, ctrl, task, opts, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+        scene.close()
+        world.close()
+    s = ctrl.stats
+    return TrialResult(
+        task=task.to_dict(),
+        method=opts.method,
+        success=success,
+        grasp_time_s=s.grasp_time_s,
+        sim_time_s=round(world.t, 6),
+        num_grasp_switches=s.num_grasp_switches,
+        num_ik_calls=s.num_ik_calls,
+        num_replans=s.num_replans,
+        failure_reason=reason,
+        planner_ms_p50=_percentile(s.plan_ms, 50),
+        planner_ms_p99=_percentile(s.plan_ms, 99),
+        cycle_ms_p50=_percentile(s.cycle_ms, 50),
+        cycle_ms_p99=_percentile(s.cycle_ms, 99),
+        wall_s=round(time.perf_counter() - wall0, 3),
+        version=__version__,
+    )
+
+
+def _camera_target(task: Task) -> tuple[float, float, float]:
+    r = 0.5 * task.distance_m
+    th = task.theta_rad
+    return (r * np.cos(th), r * np.sin(th), 0.15)
+
+
+def _planning_scene(task: Task, robot, object_kind: str) -> PlanningScene:
+    scene = PlanningScene(robot, object_kind="primitive")
+    for o in task.obstacles:
+        m = object_model(o.object, "primitive")
+        pose = list(o.pose)
+        pose[2] = -m.bottom_z
+        scene.add_static(o.object, Pose.from_list(pose))
+    if task.slab:
+        scene.add_box(*slab_pose(task))
+    return scene
+
+
+def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
+    grasps = make_grasps(method, task.object, robot, opts.object_kind)
+    name = method.predictor or opts.predictor
+    predictor = make_predictor(name, **({"fn": _oracle(world)} if name == "oracle" else {}))
+    return DynamicGraspController(
+        robot,
+        grasps,
+        predictor,
+        scene,
+        task.object,
+        world.target_model.bottom_z,
+        config=ControllerConfig(),
+        clock=ComputeClock(opts.clock, opts.clock_scale),
+        filter_grasps=method.filter,
+        rank_charged=method.rank_charged,
+        seed=task.seed,
+    )
+
+
+def _oracle(world: World):
+    """The true future pose (diagnosis only): the pad's path with the object's offset."""
+    start = world.target_start
+    pad0 = world.motion.position(0.0)
+    offset = np.array(start.position) - pad0
+
+    def fn(t: float) -> Pose:
+        return Pose(tuple(world.motion.position(t) + offset), start.quat)
+
+    return fn
+
+
+def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorder):
+    """The simulation loop; returns (success, failure_reason)."""
+    obs_period = 1.0 / opts.pose_rate_hz
+    next_obs = 0.0
+    busy_until = 0.0
+    pending = None
+    active = JointTrajectory.hold(world.robot.home)
+    close_at = done_at = None
+    was_lifted = False
+    limit = world.motion.duration
+    try:
+        while True:
+            t = world.t
+            if t >= next_obs - 1e-9:
+                ctrl.observe(t, world.target_pose())
+                next_obs += obs_period
+            if pending is None and done_at is None and t >= busy_until - 1e-9:
+                q, qd = world.arm_state()
+                cmd = ctrl.cycle(ArmState(t, q, qd))
+                if cmd.compute_s > 0 or cmd.trajectory is not None:
+                    pending = (t + cmd.compute_s, cmd)
+                    busy_until = t + cmd.compute_s
+                else:
+                    busy_until = next_obs
+            if pending is not None and t >= pending[0] - 1e-9:
+                cmd = pending[1]
+                pending = None
+                if cmd.trajectory is not None:
+                    active = cmd.trajectory
+                if cmd.close_at is not None:
+                    close_at, done_at = cmd.close_at, cmd.done_at
+            if close_at is not None and t >= close_at and not world.gripper_closed:
+                world.command_gripper(close=True)
+            q_cmd, qd_cmd = active.sample(t + TIME_STEP)
+            world.command_arm(q_cmd, qd_cmd)
+            world.step()
+            if recorder is not None:
+                recorder.maybe_capture(world.t)
+            if world.step_count % MONITOR_EVERY_STEPS == 0:
+                reason = judge.monitor(world, target_in_hand=world.gripper_closed)
+                if reason is not None:
+                    return False, reason
+                if world.gripper_closed and judge.lifted(world):
+                    was_lifted = True
+            if done_at is not None and world.t >= done_at:
+                verdict = judge.judge_hold(world, was_lifted)
+                return verdict.success, verdict.failure_reason
+            if done_at is None and world.t >= limit:
+                reached = ctrl.stats.reachable_cycles > 0
+                return False, "timeout" if reached else "unreachable"
+    except p.error:
+        return False, "physics_error"
+
+
+def write_result(path: str | Path, result: TrialResult) -> None:
+    """Write the result JSON atomically."""
+    import json
+
+    from dyngrasp.paths import atomic_write_text
+
+    atomic_write_text(Path(path), json.dumps(result.to_dict(), indent=2) + "\n")

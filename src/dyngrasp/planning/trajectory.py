@@ -1,0 +1,69 @@
+"""Timed joint trajectories, sampled on a fixed clock for execution.
+
+A :class:`JointTrajectory` holds samples every ``dt`` seconds starting at absolute
+simulated time ``t0`` (s): positions (rad) and velocities (rad/s) of the arm joints.
+Before ``t0`` it gives its first sample, after its end its last one (at rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+EXECUTION_DT = 1.0 / 240.0
+
+
+@dataclass(frozen=True, eq=False)
+class JointTrajectory:
+    t0: float
+    dt: float
+    positions: np.ndarray
+    velocities: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return (len(self.positions) - 1) * self.dt
+
+    @property
+    def end_time(self) -> float:
+        return self.t0 + self.duration
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.positions[-1]
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity at absolute time ``t`` (linear between samples)."""
+        s = (t - self.t0) / self.dt
+        n = len(self.positions)
+        if s <= 0:
+            return self.positions[0].copy(), self.velocities[0].copy()
+        if s >= n - 1:
+            return self.positions[-1].copy(), np.zeros_like(self.velocities[-1])
+        i = int(s)
+        f = s - i
+        q = (1 - f) * self.positions[i] + f * self.positions[i + 1]
+        v = (1 - f) * self.velocities[i] + f * self.velocities[i + 1]
+        return q, v
+
+    @staticmethod
+    def hold(q: np.ndarray, t0: float = 0.0) -> JointTrajectory:
+        """Stay at ``q``."""
+        q = np.asarray(q, float)
+        return JointTrajectory(t0, EXECUTION_DT, q[None].copy(), np.zeros((1, len(q))))
+
+    @staticmethod
+    def from_waypoints(t0: float, times: np.ndarray, q: np.ndarray, dt: float = EXECUTION_DT):
+        """Piecewise-cubic (C1) interpolation through waypoints ``q`` (K, dof) at ``times``
+        (K,) relative to ``t0``, with velocities from the waypoint differences and zero at
+        the end."""
+        from scipy.interpolate import CubicHermiteSpline
+
+        times = np.asarray(times, float)
+        q = np.asarray(q, float)
+        v = np.gradient(q, times, axis=0) if len(times) > 1 else np.zeros_like(q)
+        v[-1] = 0.0
+        spline = CubicHermiteSpline(times, q, v, axis=0)
+        ts = np.arange(0.0, times[-1] + 1e-9, dt)
+        return JointTrajectory(t0, dt, spline(ts), spline(ts, 1))

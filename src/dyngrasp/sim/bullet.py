@@ -1,0 +1,58 @@
+"""Quiet PyBullet import and a few helpers shared by every PyBullet client we open."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+
+
+@contextlib.contextmanager
+def quiet_stdout():
+    """Silence C-level stdout (PyBullet prints its build time and V-HACD its progress)."""
+    try:
+        fd = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+with quiet_stdout():
+    import pybullet  # noqa: E402
+    import pybullet_data  # noqa: E402
+
+__all__ = ["pybullet", "pybullet_data", "quiet_stdout", "connect_direct", "joint_indices"]
+
+
+def connect_direct() -> int:
+    """A new headless PyBullet client id."""
+    with quiet_stdout():
+        return pybullet.connect(pybullet.DIRECT)
+
+
+def joint_indices(body: int, names: tuple[str, ...], client: int) -> list[int]:
+    """PyBullet joint indices of the joints ``names`` of ``body`` (KeyError names a missing one)."""
+    by_name = {}
+    for j in range(pybullet.getNumJoints(body, physicsClientId=client)):
+        info = pybullet.getJointInfo(body, j, physicsClientId=client)
+        by_name[info[1].decode()] = j
+    missing = [n for n in names if n not in by_name]
+    if missing:
+        raise KeyError(f"joints {missing} not in the URDF (has {sorted(by_name)})")
+    return [by_name[n] for n in names]
+
+
+def link_index(body: int, link_name: str, client: int) -> int:
+    """PyBullet link index of ``link_name`` (-1 for the base link)."""
+    if pybullet.getBodyInfo(body, physicsClientId=client)[0].decode() == link_name:
+        return -1
+    for j in range(pybullet.getNumJoints(body, physicsClientId=client)):
+        if pybullet.getJointInfo(body, j, physicsClientId=client)[12].decode() == link_name:
+            return j
+    raise KeyError(f"link {link_name!r} not in the URDF")

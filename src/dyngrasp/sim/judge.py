@@ -1,0 +1,82 @@
+"""Success judgement and failure monitoring of a trial, from the simulator's ground truth.
+
+A grasp succeeds when, at the end of the hold, the target's lowest point is at least
+``LIFT_MIN_M`` above the pad's top face (the pad itself may be high in the z-motion
+scenario: the original judged against the floor, wrongly) and both fingers touch it.
+
+Failures, one reason each (``FAILURE_REASONS``):
+
+* ``timeout``: the conveyor path ended before the final approach began;
+* ``unreachable``: no grasp was ever reachable (no IK solution in any cycle);
+* ``collision``: a robot link touched an obstacle or the slab;
+* ``missed``: the final approach and lift ran but the target was never lifted;
+* ``slipped``: the target was lifted, then dropped or held by one finger only;
+* ``knocked_over``: the target tipped over or fell off the pad before the lift, or an
+  obstacle tipped or was pushed away;
+* ``physics_error``: the simulation blew up (non-finite state, a body left the scene).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FAILURE_REASONS = (
+    "timeout",
+    "unreachable",
+    "collision",
+    "missed",
+    "slipped",
+    "knocked_over",
+    "physics_error",
+)
+LIFT_MIN_M = 0.03
+#: Tipping angles (rad) that count as knocked over: the target before the grasp, obstacles.
+TARGET_TIP_RAD = np.deg2rad(45.0)
+OBSTACLE_TIP_RAD = np.deg2rad(20.0)
+#: An obstacle pushed further than this (m) counts as knocked over too.
+OBSTACLE_SHIFT_M = 0.05
+#: Below this height (m) under the pad's top face the target has fallen off the pad.
+FELL_OFF_PAD_M = 0.02
+
+
+@dataclass(frozen=True)
+class Verdict:
+    success: bool
+    failure_reason: str | None
+
+
+def monitor(world, target_in_hand: bool) -> str | None:
+    """A failure reason if the trial must end now, else None. Called every few steps."""
+    if world.exploded():
+        return "physics_error"
+    for body in [*world.obstacles, *([world.slab] if world.slab is not None else [])]:
+        if world.robot_touching(body):
+            return "collision"
+    for body, start in zip(world.obstacles, world.obstacle_start, strict=True):
+        pos = np.array(world.body_state(body).pose.position)
+        if world.tilt(body, start) > OBSTACLE_TIP_RAD or (
+            np.linalg.norm(pos[:2] - np.array(start.position[:2])) > OBSTACLE_SHIFT_M
+        ):
+            return "knocked_over"
+    if not target_in_hand:
+        upright = world.tilt(world.target, world.target_start) <= TARGET_TIP_RAD
+        lowest = world.lowest_point_z(world.target)
+        on_pad = lowest > world.pad_top_z() - FELL_OFF_PAD_M
+        if not (upright and on_pad):
+            return "knocked_over"
+    return None
+
+
+def lifted(world) -> bool:
+    """Is the target's lowest point at least LIFT_MIN_M above the pad's top face?"""
+    return world.lowest_point_z(world.target) >= world.pad_top_z() + LIFT_MIN_M
+
+
+def judge_hold(world, was_lifted: bool) -> Verdict:
+    """The verdict at the end of the hold: lifted and held between both fingers."""
+    touching = world.fingers_touching(world.target)
+    if lifted(world) and all(touching):
+        return Verdict(True, None)
+    return Verdict(False, "slipped" if was_lifted else "missed")

@@ -1,0 +1,73 @@
+"""Offscreen camera that records a trial to MP4 (PyBullet's TinyRenderer, no screen needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.sim.bullet import pybullet as p
+
+FPS = 30
+
+
+class VideoRecorder:
+    """Renders ``FPS`` frames per simulated second from a fixed camera and writes an MP4.
+
+    The camera looks at ``target`` (m, world frame) from ``distance`` m at ``yaw_deg`` /
+    ``pitch_deg``; frames are ``width`` x ``height`` pixels.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        client: int,
+        target: tuple[float, float, float] = (0.3, 0.0, 0.15),
+        distance: float = 1.5,
+        yaw_deg: float = 50.0,
+        pitch_deg: float = -35.0,
+        width: int = 480,
+        height: int = 360,
+    ) -> None:
+        import imageio.v2 as imageio
+
+        self.path = Path(path)
+        self.client = client
+        self.width, self.height = width, height
+        self.view = p.computeViewMatrixFromYawPitchRoll(
+            list(target), distance, yaw_deg, pitch_deg, 0.0, 2
+        )
+        self.proj = p.computeProjectionMatrixFOV(50.0, width / height, 0.05, 10.0)
+        self.tmp = self.path.with_name(f".{self.path.name}.tmp.mp4")
+        try:
+            self.writer = imageio.get_writer(
+                str(self.tmp), fps=FPS, codec="libx264", quality=6, macro_block_size=8
+            )
+        except OSError as e:
+            raise DyngraspError(f"cannot write video {self.path}: {e}") from None
+        self.frames = 0
+        self.last_t = -np.inf
+
+    def maybe_capture(self, t: float) -> None:
+        """Capture a frame if ``1/FPS`` s of simulated time passed since the last one."""
+        if t - self.last_t < 1.0 / FPS - 1e-9:
+            return
+        self.last_t = t
+        _, _, rgba, _, _ = p.getCameraImage(
+            self.width,
+            self.height,
+            self.view,
+            self.proj,
+            renderer=p.ER_TINY_RENDERER,
+            physicsClientId=self.client,
+        )
+        frame = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[..., :3]
+        self.writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> Path:
+        """Finish the file (renamed into place only when complete)."""
+        self.writer.close()
+        self.tmp.replace(self.path)
+        return self.path

@@ -1,0 +1,296 @@
+"""The PyBullet conveyor world of one trial: robot, floor, pad, target, obstacles, slab.
+
+Frames: world = robot base frame, z up, the floor at z = 0. Time in seconds of simulated
+time, advanced in steps of 1/240 s. The setup follows the original (REFERENCE.md): 150
+solver iterations, cone friction, a 0.10 x 0.10 x 0.02 m pad of 0.1 kg moved along the
+conveyor path by a fixed constraint every step, the target riding on it by friction.
+
+Departures, each for fidelity: the pad does not touch the floor (its collision with the
+floor is filtered out, so floor friction cannot drag it), objects carry their real masses,
+and the arm is driven by its joint motors within the published effort limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dyngrasp.geometry import Pose, angle_between_rotations, quat_to_matrix, yaw_quat
+from dyngrasp.motions import ConveyorMotion, Task, slab_pose
+from dyngrasp.objects.models import object_model
+from dyngrasp.robots import RobotSpec
+from dyngrasp.sim.bullet import (
+    connect_direct,
+    joint_indices,
+    link_index,
+    pybullet_data,
+    quiet_stdout,
+)
+from dyngrasp.sim.bullet import pybullet as p
+
+TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 150
+PAD_SIZE = (0.10, 0.10, 0.02)
+PAD_MASS = 0.1
+PAD_FRICTION = 1.0
+FINGER_FRICTION = 1.2
+PAD_MAX_FORCE = 500.0  # N, the constraint that drags the pad along its path
+#: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
+#: ``setJointMotorControlArray``), with the trajectory's velocity fed forward.
+ARM_POSITION_GAIN = 0.2
+ARM_VELOCITY_GAIN = 1.0
+#: The scene is "exploded" when anything leaves this box (m) or a state is not finite.
+SCENE_LIMIT_XY = 3.0
+SCENE_LIMIT_Z = (-0.5, 3.0)
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """Pose and velocity of a rigid body in the world frame (m, m/s, rad/s)."""
+
+    pose: Pose
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+class World:
+    """One trial's physics. The world never decides anything: it is stepped and commanded."""
+
+    def __init__(
+        self,
+        task: Task,
+        robot: RobotSpec,
+        object_kind: str = "mesh",
+        gui: bool = False,
+    ) -> None:
+        self.task = task
+        self.robot = robot
+        self.motion = ConveyorMotion(task)
+        self.t = 0.0
+        self.step_count = 0
+        if gui:
+            with quiet_stdout():
+                self.client = p.connect(p.GUI)
+        else:
+            self.client = connect_direct()
+        c = self.client
+        p.setTimeStep(TIME_STEP, physicsClientId=c)
+        p.setGravity(0, 0, -9.8, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            numSolverIterations=SOLVER_ITERATIONS, enableConeFriction=1, physicsClientId=c
+        )
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        self.floor = p.loadURDF("plane.urdf", physicsClientId=c)
+        self._load_robot()
+        self._load_pad()
+        self.target_model = object_model(task.object, object_kind)
+        self.target = self._load_target()
+        self.target_start = self.body_state(self.target).pose
+        self.obstacles = [
+            self._load_obstacle(o.object, o.pose, object_kind) for o in task.obstacles
+        ]
+        self.obstacle_start = [self.body_state(b).pose for b in self.obstacles]
+        self.slab = self._load_slab() if task.slab else None
+
+    # ------------------------------------------------------------------ building
+    def _load_robot(self) -> None:
+        c, spec = self.client, self.robot
+        with quiet_stdout():
+            self.arm = p.loadURDF(
+                str(spec.urdf_path), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True, physicsClientId=c
+            )
+        self.arm_idx = joint_indices(self.arm, spec.arm_joints, c)
+        self.finger_idx = joint_indices(self.arm, spec.gripper_joints, c)
+        self.tcp_idx = link_index(self.arm, spec.tcp_link, c)
+        for j, q in zip(self.arm_idx, spec.home, strict=True):
+            p.resetJointState(self.arm, j, float(q), 0.0, physicsClientId=c)
+        for j, q in zip(self.finger_idx, spec.gripper_open, strict=True):
+            p.resetJointState(self.arm, j, float(q), 0.0, physicsClientId=c)
+            p.changeDynamics(self.arm, j, lateralFriction=FINGER_FRICTION, physicsClientId=c)
+        self.finger_links = list(self.finger_idx)
+        self.command_arm(spec.home, np.zeros(spec.dof))
+        self.gripper_closed = False
+        self.command_gripper(close=False)
+
+    def _load_pad(self) -> None:
+        c = self.client
+        half = [s / 2 for s in PAD_SIZE]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.2, 0.2, 1], physicsClientId=c
+        )
+        start = self.motion.position(0.0)
+        self.pad = p.createMultiBody(PAD_MASS, col, vis, start.tolist(), physicsClientId=c)
+        p.changeDynamics(self.pad, -1, lateralFriction=PAD_FRICTION, physicsClientId=c)
+        p.setCollisionFilterPair(self.pad, self.floor, -1, -1, 0, physicsClientId=c)
+        self.pad_constraint = p.createConstraint(
+            self.pad,
+            -1,
+            -1,
+            -1,
+            p.JOINT_FIXED,
+            [0, 0, 0],
+            [0, 0, 0],
+            start.tolist(),
+            physicsClientId=c,
+        )
+        p.changeConstraint(
+            self.pad_constraint, start.tolist(), maxForce=PAD_MAX_FORCE, physicsClientId=c
+        )
+
+    def _load_target(self) -> int:
+        m = self.target_model
+        pad_top = self.motion.position(0.0)[2] + PAD_SIZE[2] / 2
+        pos = self.motion.position(0.0).copy()
+        pos[2] = pad_top - m.bottom_z + 1e-3
+        q = yaw_quat(self.task.object_yaw_rad)
+        with quiet_stdout():
+            body = p.loadURDF(
+                str(m.urdf_path), pos.tolist(), q.tolist(), physicsClientId=self.client
+            )
+        return body
+
+    def _load_obstacle(self, name: str, pose: tuple[float, ...], kind: str) -> int:
+        m = object_model(name, kind)
+        pose = list(pose)
+        # Stand it on the floor whatever z the task gives: the model's bottom decides.
+        pose[2] = -m.bottom_z + 1e-3
+        with quiet_stdout():
+            return p.loadURDF(str(m.urdf_path), pose[:3], pose[3:], physicsClientId=self.client)
+
+    def _load_slab(self) -> int:
+        centre, quat, size = slab_pose(self.task)
+        c = self.client
+        half = [s / 2 for s in size]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=half, rgbaColor=[0.6, 0.6, 0.7, 0.8], physicsClientId=c
+        )
+        return p.createMultiBody(0.0, col, vis, list(centre), list(quat), physicsClientId=c)
+
+    # ------------------------------------------------------------------ commands
+    def command_arm(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Joint position targets (rad) with velocity feed-forward (rad/s) for the arm."""
+        spec = self.robot
+        p.setJointMotorControlArray(
+            self.arm,
+            self.arm_idx,
+            p.POSITION_CONTROL,
+            targetPositions=np.asarray(q, float).tolist(),
+            targetVelocities=np.asarray(qd, float).tolist(),
+            forces=spec.max_effort.tolist(),
+            positionGains=[ARM_POSITION_GAIN] * spec.dof,
+            velocityGains=[ARM_VELOCITY_GAIN] * spec.dof,
+            physicsClientId=self.client,
+        )
+
+    def command_gripper(self, close: bool) -> None:
+        """Close (True) or open (False) the fingers under the gripper's force limit."""
+        spec = self.robot
+        target = spec.gripper_closed if close else spec.gripper_open
+        self.gripper_closed = close
+        for j, q in zip(self.finger_idx, target, strict=True):
+            p.setJointMotorControl2(
+                self.arm,
+                j,
+                p.POSITION_CONTROL,
+                targetPosition=float(q),
+                force=spec.gripper_force_n,
+                maxVelocity=spec.finger_speed_mps,
+                physicsClientId=self.client,
+            )
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps, moving the pad along the conveyor path."""
+        c = self.client
+        for _ in range(n):
+            self.step_count += 1
+            self.t = self.step_count * TIME_STEP
+            target = self.motion.position(self.t)
+            p.changeConstraint(
+                self.pad_constraint, target.tolist(), maxForce=PAD_MAX_FORCE, physicsClientId=c
+            )
+            p.stepSimulation(physicsClientId=c)
+
+    # ------------------------------------------------------------------ state
+    def body_state(self, body: int) -> BodyState:
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
+        lin, ang = p.getBaseVelocity(body, physicsClientId=self.client)
+        return BodyState(Pose(tuple(pos), tuple(quat)), np.array(lin), np.array(ang))
+
+    def target_pose(self) -> Pose:
+        return self.body_state(self.target).pose
+
+    def arm_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Arm joint positions (rad) and velocities (rad/s)."""
+        states = p.getJointStates(self.arm, self.arm_idx, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def gripper_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Finger joint positions (m) and velocities (m/s)."""
+        states = p.getJointStates(self.arm, self.finger_idx, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def tcp_pose(self) -> Pose:
+        s = p.getLinkState(
+            self.arm, self.tcp_idx, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return Pose(tuple(s[4]), tuple(s[5]))
+
+    def pad_top_z(self) -> float:
+        pos, _ = p.getBasePositionAndOrientation(self.pad, physicsClientId=self.client)
+        return float(pos[2] + PAD_SIZE[2] / 2)
+
+    def lowest_point_z(self, body: int) -> float:
+        return float(p.getAABB(body, -1, physicsClientId=self.client)[0][2])
+
+    def fingers_touching(self, body: int) -> tuple[bool, ...]:
+        """For each finger link: is it in contact with ``body``?"""
+        return tuple(
+            len(p.getContactPoints(self.arm, body, j, -1, physicsClientId=self.client)) > 0
+            for j in self.finger_links
+        )
+
+    def robot_touching(self, body: int, exclude_fingers: bool = False) -> bool:
+        """Is any robot link in contact with ``body``?"""
+        pts = p.getContactPoints(self.arm, body, physicsClientId=self.client)
+        if exclude_fingers:
+            pts = [q for q in pts if q[3] not in self.finger_links]
+        return len(pts) > 0
+
+    def tilt(self, body: int, reference: Pose) -> float:
+        """Angle (rad) between the body's current z axis and its z axis in ``reference``."""
+        now = quat_to_matrix(np.array(self.body_state(body).pose.quat))
+        ref = quat_to_matrix(np.array(reference.quat))
+        return float(np.arccos(np.clip(now[:, 2] @ ref[:, 2], -1.0, 1.0)))
+
+    def rotation_from(self, body: int, reference: Pose) -> float:
+        now = quat_to_matrix(np.array(self.body_state(body).pose.quat))
+        return float(angle_between_rotations(now, quat_to_matrix(np.array(reference.quat))))
+
+    def exploded(self) -> bool:
+        """True when a state is not finite or a body left the scene (a physics blow-up)."""
+        for b in [self.target, self.pad, *self.obstacles]:
+            pos, quat = p.getBasePositionAndOrientation(b, physicsClientId=self.client)
+            v = np.array([*pos, *quat])
+            if not np.all(np.isfinite(v)):
+                return True
+            if max(abs(pos[0]), abs(pos[1])) > SCENE_LIMIT_XY or not (
+                SCENE_LIMIT_Z[0] < pos[2] < SCENE_LIMIT_Z[1]
+            ):
+                return True
+        q, qd = self.arm_state()
+        return not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+
+    def close(self) -> None:
+        if self.client is not None:
+            p.disconnect(self.client)
+            self.client = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
