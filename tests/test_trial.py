@@ -1,0 +1,127 @@
+import json
+
+import pytest
+
+from dyngrasp.cli import main
+from dyngrasp.motions import sample_tasks, write_tasks
+from dyngrasp.pipeline.trial import TrialOptions, run_trial
+from dyngrasp.sim.judge import FAILURE_REASONS
+
+FAST = TrialOptions(object_kind="primitive")
+
+
+def _strip(d: dict) -> dict:
+    return {
+        k: v
+        for k, v in d.items()
+        if k not in ("wall_s", "planner_ms_p50", "planner_ms_p99", "cycle_ms_p50", "cycle_ms_p99")
+    }
+
+
+def test_ur5_grasps_a_moving_cube_and_lifts_it():
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    r = run_trial(task, FAST)
+    assert r.success, r.failure_reason
+    assert r.failure_reason is None
+    assert 0 < r.grasp_time_s < r.sim_time_s
+    assert r.num_ik_calls > 0 and r.num_replans > 0
+
+
+def test_same_task_same_result():
+    task = sample_tasks("ur5", "linear", ["cube"], 2, 0)[1]
+    a = run_trial(task, FAST).to_dict()
+    b = run_trial(task, FAST).to_dict()
+    assert _strip(a) == _strip(b)
+
+
+def test_without_prediction_the_result_is_still_a_valid_verdict():
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    r = run_trial(task, TrialOptions(object_kind="primitive", predictor="none"))
+    assert r.success or r.failure_reason in FAILURE_REASONS
+
+
+def test_run_from_a_task_file_prints_the_result_contract(tmp_path, capsys):
+    tasks = sample_tasks("ur5", "linear", ["cube"], 2, 0)
+    f = tmp_path / "t.jsonl"
+    write_tasks(f, tasks)
+    code = main(
+        ["run", "--task-file", str(f), "--task-index", "0", "--objects", "primitive", "--json"]
+    )
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in [
+        "robot",
+        "scenario",
+        "object",
+        "speed_mps",
+        "theta_deg",
+        "distance_m",
+        "seed",
+        "method",
+        "success",
+        "grasp_time_s",
+        "sim_time_s",
+        "num_grasp_switches",
+        "num_ik_calls",
+        "num_replans",
+        "failure_reason",
+        "planner_ms_p50",
+        "planner_ms_p99",
+        "wall_s",
+        "version",
+    ]:
+        assert key in out
+    assert out["seed"] == tasks[0].seed
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["run", "--robot", "kuka"], "unknown robot 'kuka'"),
+        (["run", "--object", "banana"], "unknown object 'banana'"),
+        (["run", "--scenario", "spiral"], "unknown scenario 'spiral'"),
+        (["run", "--method", "magic"], "unknown method 'magic'"),
+        (["run", "--predictor", "crystal-ball"], "crystal-ball"),
+        (["run", "--video", "/nonexistent/dir/v.mp4"], "does not exist"),
+        (
+            [
+                "tasks",
+                "--robot",
+                "ur5",
+                "--scenario",
+                "linear",
+                "--object",
+                "cube",
+                "--n",
+                "0",
+                "--out",
+                "x.jsonl",
+            ],
+            "positive integer",
+        ),
+        (["robot", "info", "--robot", "r2d2"], "unknown robot 'r2d2'"),
+    ],
+)
+def test_bad_input_gets_one_line_and_exit_2(argv, message, capsys):
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_malformed_task_file_names_the_line(tmp_path, capsys):
+    f = tmp_path / "bad.jsonl"
+    tasks = sample_tasks("ur5", "linear", ["cube"], 1, 0)
+    write_tasks(f, tasks)
+    f.write_text(f.read_text() + '{"robot": "ur5"}\n')
+    assert main(["run", "--task-file", str(f), "--task-index", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.jsonl:2" in err and len(err.strip().splitlines()) == 1
+
+
+def _exit_code(argv: list[str]) -> int:
+    """main's return code, or the code of the SystemExit argparse raises."""
+    try:
+        return main(argv)
+    except SystemExit as e:
+        return int(e.code)
