@@ -3,11 +3,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
 from dyngrasp.motions import sample_tasks, scenario_names
 from dyngrasp.robots import get_robot
 from dyngrasp.sim import judge
-from dyngrasp.sim.bullet import pybullet as p
 from dyngrasp.sim.world import TIME_STEP, World
 
 

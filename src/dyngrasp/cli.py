@@ -231,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import dyngrasp.sim.bullet  # noqa: F401  (imports PyBullet quietly: stdout stays JSON)
+    import dyngrasp.bullet  # noqa: F401  (imports PyBullet quietly: stdout stays JSON)
 
     args = build_parser().parse_args(argv)
     try:
@@ -242,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("dyngrasp: interrupted\n")
         return 130
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 1
     return 0
 
 

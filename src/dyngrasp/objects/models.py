@@ -14,7 +14,6 @@ frame of :mod:`dyngrasp.objects.registry`: origin at the centre of mass, z up.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 from dataclasses import dataclass
@@ -22,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dyngrasp.bullet import pybullet as p
+from dyngrasp.bullet import quiet_stdout
 from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import rpy_to_matrix
 from dyngrasp.objects.registry import (
@@ -57,19 +58,6 @@ class ObjectModel:
     @property
     def extents(self) -> tuple[float, float, float]:
         return tuple(float(u - l) for u, l in zip(self.upper, self.lower, strict=True))
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Silence C-level stdout (V-HACD prints its progress there)."""
-    fd = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(fd, 1)
-        os.close(fd)
 
 
 def canonical_mesh(spec: ObjectSpec):
@@ -162,8 +150,6 @@ def _write_cached(stem: str, text: str) -> Path:
 
 
 def _mesh_model(spec: ObjectSpec) -> ObjectModel:
-    import pybullet as p
-
     d = cache_dir("objects")
     stem = f"{spec.name}_v{_MODEL_VERSION}"
     visual = d / f"{stem}.obj"
@@ -176,7 +162,7 @@ def _mesh_model(spec: ObjectSpec) -> ObjectModel:
         tmp = d / f".{stem}_vhacd.{os.getpid()}.obj"
         client = p.connect(p.DIRECT)
         try:
-            with _quiet_stdout():
+            with quiet_stdout():
                 p.vhacd(
                     str(visual),
                     str(tmp),

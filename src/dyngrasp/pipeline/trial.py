@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp import __version__
+from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
 from dyngrasp.motions import Task, slab_pose
 from dyngrasp.objects.models import object_model
@@ -33,7 +34,6 @@ from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import make_predictor
 from dyngrasp.robots import get_robot
 from dyngrasp.sim import judge
-from dyngrasp.sim.bullet import pybullet as p
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8

@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dyngrasp.bullet import connect_direct, joint_indices, quiet_stdout
+from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
 from dyngrasp.objects.models import object_model
 from dyngrasp.robots import RobotSpec
-from dyngrasp.sim.bullet import connect_direct, joint_indices, quiet_stdout
-from dyngrasp.sim.bullet import pybullet as p
 
 #: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
 EDGE_STEP_RAD = 0.05

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dyngrasp.bullet import pybullet as p
 from dyngrasp.errors import DyngraspError
-from dyngrasp.sim.bullet import pybullet as p
 
 FPS = 30
 

@@ -16,18 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dyngrasp.geometry import Pose, angle_between_rotations, quat_to_matrix, yaw_quat
-from dyngrasp.motions import ConveyorMotion, Task, slab_pose
-from dyngrasp.objects.models import object_model
-from dyngrasp.robots import RobotSpec
-from dyngrasp.sim.bullet import (
+from dyngrasp.bullet import (
     connect_direct,
     joint_indices,
     link_index,
     pybullet_data,
     quiet_stdout,
 )
-from dyngrasp.sim.bullet import pybullet as p
+from dyngrasp.bullet import pybullet as p
+from dyngrasp.geometry import Pose, angle_between_rotations, quat_to_matrix, yaw_quat
+from dyngrasp.motions import ConveyorMotion, Task, slab_pose
+from dyngrasp.objects.models import object_model
+from dyngrasp.robots import RobotSpec
 
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 150

@@ -1,4 +1,5 @@
-"""Quiet PyBullet import and a few helpers shared by every PyBullet client we open."""
+"""Quiet PyBullet import and a few helpers shared by every PyBullet client we open
+(the physics world, the planning scene, model preprocessing)."""
 
 from __future__ import annotations
 
@@ -7,23 +8,26 @@ import os
 
 
 @contextlib.contextmanager
-def quiet_stdout():
-    """Silence C-level stdout (PyBullet prints its build time and V-HACD its progress)."""
+def quiet_stdout(fds: tuple[int, ...] = (1,)):
+    """Silence C-level output on ``fds`` (PyBullet prints its build time, V-HACD its
+    progress)."""
     try:
-        fd = os.dup(1)
+        saved = [os.dup(fd) for fd in fds]
     except OSError:
         yield
         return
     try:
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
+            for fd in fds:
+                os.dup2(null.fileno(), fd)
             yield
     finally:
-        os.dup2(fd, 1)
-        os.close(fd)
+        for fd, s in zip(fds, saved, strict=True):
+            os.dup2(s, fd)
+            os.close(s)
 
 
-with quiet_stdout():
+with quiet_stdout((1, 2)):
     import pybullet  # noqa: E402
     import pybullet_data  # noqa: E402
 
