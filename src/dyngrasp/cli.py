@@ -145,12 +145,17 @@ def cmd_demo(a) -> None:
     video = out / "demo.mp4"
     result = run_trial(task, _options(a, str(video)))
     write_result(out / "demo.json", result)
+    if a.gif:
+        from dyngrasp.sim.video import mp4_to_gif
+
+        mp4_to_gif(video, a.gif)
     summary = {
         "success": result.success,
         "failure_reason": result.failure_reason,
         "grasp_time_s": result.grasp_time_s,
         "video": str(video),
         "result": str(out / "demo.json"),
+        "gif": a.gif,
     }
     _print(summary, a.json, "\n".join(f"{k}: {v}" for k, v in summary.items()))
 
@@ -225,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--object", default="mustard_bottle")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--out", default="out/demo")
+    d.add_argument("--gif", help="also write a small GIF of the video here")
     _add_trial_options(d)
     d.set_defaults(fn=cmd_demo)
     return ap

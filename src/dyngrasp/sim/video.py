@@ -24,11 +24,11 @@ class VideoRecorder:
         path: str | Path,
         client: int,
         target: tuple[float, float, float] = (0.3, 0.0, 0.15),
-        distance: float = 1.5,
+        distance: float = 1.2,
         yaw_deg: float = 50.0,
         pitch_deg: float = -35.0,
-        width: int = 480,
-        height: int = 360,
+        width: int = 640,
+        height: int = 480,
     ) -> None:
         import imageio.v2 as imageio
 
@@ -71,3 +71,17 @@ class VideoRecorder:
         self.writer.close()
         self.tmp.replace(self.path)
         return self.path
+
+
+def mp4_to_gif(mp4: str | Path, gif: str | Path, every: int = 3, size: int = 2) -> Path:
+    """A small looping GIF from an MP4: every ``every``-th frame, downscaled by ``size``."""
+    import imageio.v2 as imageio
+
+    frames = [
+        f[::size, ::size] for i, f in enumerate(imageio.get_reader(str(mp4))) if i % every == 0
+    ]
+    gif = Path(gif)
+    tmp = gif.with_name(f".{gif.name}.tmp.gif")
+    imageio.mimsave(str(tmp), frames, duration=every / FPS, loop=0)
+    tmp.replace(gif)
+    return gif
