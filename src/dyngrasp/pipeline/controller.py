@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dyngrasp.geometry import Pose, angle_between_rotations, make_transform
+from dyngrasp.geometry import Pose, angle_between_rotations, invert_transform, make_transform
 from dyngrasp.grasps import GraspSet
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.planning.retime import ruckig_to_goal
-from dyngrasp.planning.scene import PlanningScene
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
@@ -60,6 +60,8 @@ class ControllerConfig:
     lift_s: float = 1.0
     hold_s: float = 2.0
     waypoint_dt_s: float = 0.05
+    #: Fraction of the final approach spent aligning with the pre-grasp before advancing.
+    align_fraction: float = 0.5
     #: Largest joint step (rad) allowed between consecutive Cartesian waypoints' IK.
     max_waypoint_jump_rad: float = 0.5
     #: Penetration (m) tolerated between the open gripper and the target at the grasp.
@@ -261,12 +263,27 @@ class DynamicGraspController:
         traj = ruckig_to_goal(
             t_apply, q0, v0, goal, self.robot.max_velocity, self.robot.max_acceleration
         )
-        ok = traj is not None and self.scene.path_free(
-            traj.positions[:: max(1, len(traj.positions) // 40)]
-        )
+        ok = traj is not None and self._trajectory_free(traj)
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
         return traj if ok else None
+
+    def _trajectory_free(self, traj: JointTrajectory) -> bool:
+        """Is the timed trajectory collision-free against the *moving* target?
+
+        Configurations are checked at most ``EDGE_STEP_RAD`` apart, each with the target
+        and pad placed where the predictor expects them at that configuration's time.
+        """
+        q = traj.positions
+        step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+        travelled = np.concatenate([[0.0], np.cumsum(step)])
+        marks = np.unique(np.searchsorted(travelled, np.arange(0.0, travelled[-1], EDGE_STEP_RAD)))
+        marks = np.append(marks, len(q) - 1)
+        for k in marks:
+            self._place_scene(self.pose_at(traj.t0 + k * traj.dt))
+            if not self.scene.free(q[k])[0]:
+                return False
+        return True
 
     # ------------------------------------------------------------------ grasping
     def _can_grasp(self, arm: ArmState) -> bool:
@@ -299,13 +316,22 @@ class DynamicGraspController:
         q0, _ = self.trajectory.sample(t_start)
         start = fk(self.robot, q0)
         grasp = self.grasps.grasps[g]
+        pregrasp = self.grasps.pregrasps[g]
+        # Waypoints are planned in the object's predicted moving frame: first align with
+        # the pre-grasp, then advance along the approach axis to the grasp.
+        start_rel = invert_transform(self.pose_at(t_start).matrix()) @ start
         times, poses = [0.0], [start]
-        n_app = max(2, int(np.ceil((t_arrive - t_start) / cfg.waypoint_dt_s)))
-        arrive_pose = self.pose_at(t_arrive).matrix() @ grasp
+        n_app = max(4, int(np.ceil((t_arrive - t_start) / cfg.waypoint_dt_s)))
         for k in range(1, n_app + 1):
             s = k / n_app
-            times.append(s * (t_arrive - t_start))
-            poses.append(_interpolate_pose(start, arrive_pose, s))
+            if s <= cfg.align_fraction:
+                rel = _interpolate_pose(start_rel, pregrasp, s / cfg.align_fraction)
+            else:
+                f = (s - cfg.align_fraction) / (1.0 - cfg.align_fraction)
+                rel = _interpolate_pose(pregrasp, grasp, f)
+            tk = t_start + s * (t_arrive - t_start)
+            times.append(tk - t_start)
+            poses.append(self.pose_at(tk).matrix() @ rel)
         n_follow = max(1, int(np.ceil(follow / cfg.waypoint_dt_s)))
         for k in range(1, n_follow + 1):
             tk = t_arrive + follow * k / n_follow
