@@ -160,6 +160,91 @@ def cmd_demo(a) -> None:
     _print(summary, a.json, "\n".join(f"{k}: {v}" for k, v in summary.items()))
 
 
+# ---------------------------------------------------------------------------- build
+def _robots_arg(name: str) -> list[str]:
+    from dyngrasp.robots import get_robot
+
+    if name == "all":
+        return ["ur5", "mico"]
+    get_robot(name)
+    return [name]
+
+
+def cmd_build(a) -> None:
+    out: dict = {}
+    if a.artifact == "grasps":
+        from dyngrasp.grasps.build import build_grasps
+
+        for r in _robots_arg(a.robot):
+            for o in _objects_arg(a.object):
+                out[f"{r}/{o}"] = build_grasps(r, o, quick=a.quick, workers=a.workers)
+    elif a.artifact == "reachability":
+        from dyngrasp.reachability.build import build_reachability
+
+        for r in _robots_arg(a.robot):
+            out[r] = build_reachability(r, quick=a.quick)
+    elif a.artifact == "motion-aware":
+        from dyngrasp.quality.build import build_motion_aware
+
+        for r in _robots_arg(a.robot):
+            for o in _objects_arg(a.object):
+                out[f"{r}/{o}"] = build_motion_aware(r, o, quick=a.quick, workers=a.workers)
+    else:
+        from dyngrasp.prediction.train_lstm import build_predictor
+
+        out["predictor"] = build_predictor(quick=a.quick)
+    _print(out, True)
+
+
+def cmd_grasps(a) -> None:
+    from dyngrasp.grasps.show import grasps_show
+
+    _robots_arg(a.robot)
+    _objects_arg(a.object)
+    if a.png:
+        _check_writable(a.png)
+    info = grasps_show(a.robot, a.object, png=a.png)
+    text = f"{info['count']} grasps of {a.object} for {a.robot}" + (
+        f", drawn in {a.png}" if a.png else ""
+    )
+    _print(info, a.json, text)
+
+
+def cmd_reachability(a) -> None:
+    from dyngrasp.reachability.plot import plot_reachability
+
+    _robots_arg(a.robot)
+    _check_writable(a.png)
+    plot_reachability(a.robot, a.png)
+    print(a.png)
+
+
+def cmd_bench(a) -> None:
+    if a.what == "planning":
+        from dyngrasp.planning.bench import bench_planning
+
+        out = {r: bench_planning(r, problems=a.problems, seed=a.seed) for r in _robots_arg(a.robot)}
+    elif a.what == "prediction":
+        from dyngrasp.prediction.bench import bench_prediction
+
+        if a.png:
+            _check_writable(a.png)
+        out = bench_prediction(noise_mm=a.noise_mm, png=a.png, seed=a.seed)
+        _print(out, True)
+        return
+    elif a.what == "reachability":
+        from dyngrasp.reachability.bench import bench_reachability
+
+        out = {r: bench_reachability(r, seed=a.seed) for r in _robots_arg(a.robot)}
+    elif a.what == "motion-aware":
+        from dyngrasp.quality.bench import bench_motion_aware
+
+        out = {r: bench_motion_aware(r) for r in _robots_arg(a.robot)}
+    else:
+        raise DyngraspError(f"unknown benchmark {a.what!r}")
+    _print(out[a.robot] if len(out) == 1 else out, True)
+
+
 def _check_writable(path: str) -> None:
     d = Path(path).expanduser().resolve().parent
     if not d.is_dir():
@@ -233,6 +318,39 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--gif", help="also write a small GIF of the video here")
     _add_trial_options(d)
     d.set_defaults(fn=cmd_demo)
+    b = sub.add_parser("build", help="build an artifact (shipped inside the package)")
+    b.add_argument("artifact", choices=["grasps", "reachability", "motion-aware", "predictor"])
+    b.add_argument("--robot", default="all")
+    b.add_argument("--object", default="all")
+    b.add_argument("--quick", action="store_true", help="a small build, for tests")
+    b.add_argument("--workers", type=_positive_int, default=1)
+    b.set_defaults(fn=cmd_build)
+
+    g = sub.add_parser("grasps", help="grasp databases")
+    gs = g.add_subparsers(dest="grasps_cmd", required=True, parser_class=_Parser)
+    gshow = gs.add_parser("show", help="a database's grasps and their success rates")
+    gshow.add_argument("--robot", required=True)
+    gshow.add_argument("--object", required=True)
+    gshow.add_argument("--png")
+    gshow.add_argument("--json", action="store_true")
+    g.set_defaults(fn=cmd_grasps)
+
+    m = sub.add_parser("reachability", help="reachability maps")
+    ms = m.add_subparsers(dest="reach_cmd", required=True, parser_class=_Parser)
+    mp = ms.add_parser("plot", help="an x-y slice of the map")
+    mp.add_argument("--robot", required=True)
+    mp.add_argument("--png", required=True)
+    m.set_defaults(fn=cmd_reachability)
+
+    k = sub.add_parser("bench", help="benchmarks of the parts")
+    k.add_argument("what", choices=["planning", "prediction", "reachability", "motion-aware"])
+    k.add_argument("--robot", default="ur5")
+    k.add_argument("--problems", type=_positive_int, default=200)
+    k.add_argument("--noise-mm", type=float, default=0.0)
+    k.add_argument("--png")
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--json", action="store_true")
+    k.set_defaults(fn=cmd_bench)
     return ap
 
 
