@@ -14,6 +14,7 @@ frame of :mod:`dyngrasp.objects.registry`: origin at the centre of mass, z up.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from dataclasses import dataclass
@@ -192,10 +193,10 @@ def _mesh_model(spec: ObjectSpec) -> ObjectModel:
     return ObjectModel(spec, "mesh", path, tuple(map(float, lo)), tuple(map(float, hi)))
 
 
+@functools.lru_cache(maxsize=None)
 def object_model(name: str, kind: str = "mesh") -> ObjectModel:
-    """The model of object ``name`` of ``kind`` ('mesh' or 'primitive').
-
-    Objects without a YCB mesh (the cube) always use their primitive.
+    """The model of object ``name`` of ``kind`` ('mesh' or 'primitive'), built once per
+    process. Objects without a YCB mesh (the cube) always use their primitive.
     """
     spec = get_object(name)
     if kind not in MODEL_KINDS:
