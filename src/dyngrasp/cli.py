@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -219,7 +220,68 @@ def cmd_reachability(a) -> None:
     print(a.png)
 
 
+def _names_arg(name: str, known: list[str], what: str) -> list[str]:
+    if name == "all":
+        return list(known)
+    for n in name.split(","):
+        if n not in known:
+            raise DyngraspError(f"unknown {what} {n!r}: choose one of {', '.join(known)} or all")
+    return name.split(",")
+
+
+def cmd_sweep(a) -> None:
+    from dyngrasp.bench.runner import build_grid, run_sweep
+    from dyngrasp.motions import scenario_names
+    from dyngrasp.pipeline.methods import METHODS
+
+    _check_writable(a.db)
+    objects = (
+        _objects_arg(a.object)
+        if "," not in a.object
+        else [o for n in a.object.split(",") for o in _objects_arg(n)]
+    )
+    grid = build_grid(
+        _robots_arg(a.robot),
+        _names_arg(a.scenario, scenario_names(), "scenario"),
+        _names_arg(a.method, list(METHODS), "method"),
+        objects,
+        a.trials,
+        options={
+            "predictor": a.predictor,
+            "clock": a.clock,
+            "clock_scale": a.clock_scale,
+            "object_kind": a.objects,
+        },
+        task_file=a.task_file,
+    )
+    stats = run_sweep(
+        grid,
+        a.db,
+        workers=a.workers,
+        backend=a.backend,
+        address=a.address,
+        wall_limit_s=a.wall_limit_s,
+        quiet=a.json,
+    )
+    text = (
+        f"{stats['ran']} trials run, {stats['skipped']} already done, {stats['rows']} rows in "
+        f"{a.db}; {stats['trials_per_s'] or 0:.2f} trials/s, simulated/wall "
+        f"{stats['sim_to_wall'] or 0:.1f}x"
+    )
+    _print(stats, a.json, text)
+
+
+def cmd_report(a) -> None:
+    from dyngrasp.bench.report import report
+
+    table = report(a.db, a.out)
+    _print(table, a.json, f"wrote {a.out}/table1.md, table1.csv, per_object.md, fig6.png")
+
+
 def cmd_bench(a) -> None:
+    if a.what is None:
+        cmd_sweep(a)
+        return
     if a.what == "planning":
         from dyngrasp.planning.bench import bench_planning
 
@@ -342,15 +404,39 @@ def build_parser() -> argparse.ArgumentParser:
     mp.add_argument("--png", required=True)
     m.set_defaults(fn=cmd_reachability)
 
-    k = sub.add_parser("bench", help="benchmarks of the parts")
-    k.add_argument("what", choices=["planning", "prediction", "reachability", "motion-aware"])
-    k.add_argument("--robot", default="ur5")
+    k = sub.add_parser("bench", help="a sweep of trials into SQLite, or a part's benchmark")
+    k.add_argument(
+        "what",
+        nargs="?",
+        choices=["planning", "prediction", "reachability", "motion-aware"],
+        help="a part's benchmark; without it, a sweep of trials",
+    )
+    k.add_argument("--robot", default="ur5", help="ur5, mico or all")
+    k.add_argument("--scenario", default="linear", help="a scenario, a comma list, or all")
+    k.add_argument("--method", default="all", help="a method, a comma list, or all")
+    k.add_argument("--object", default="all", help="an object, a comma list, or all")
+    k.add_argument("--trials", type=_positive_int, default=100, help="trials per object")
+    k.add_argument("--db", default="results.sqlite")
+    k.add_argument("--workers", type=_positive_int, default=max(1, os.cpu_count() or 1))
+    k.add_argument("--backend", default="local", choices=["local", "ray"])
+    k.add_argument("--address", help="a Ray cluster address (default: a local instance)")
+    k.add_argument("--task-file")
+    k.add_argument("--wall-limit-s", type=_positive_float, default=600.0)
+    k.add_argument("--predictor", default="kf")
+    k.add_argument("--clock", default="budget", choices=["budget", "measured"])
+    k.add_argument("--clock-scale", type=_positive_float, default=1.0)
+    k.add_argument("--objects", default="mesh", choices=["mesh", "primitive"])
     k.add_argument("--problems", type=_positive_int, default=200)
     k.add_argument("--noise-mm", type=float, default=0.0)
     k.add_argument("--png")
     k.add_argument("--seed", type=int, default=0)
     k.add_argument("--json", action="store_true")
     k.set_defaults(fn=cmd_bench)
+    rp = sub.add_parser("report", help="Table I, per-object breakdown and Fig. 6 of a sweep")
+    rp.add_argument("--db", required=True)
+    rp.add_argument("--out", default="report")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(fn=cmd_report)
     return ap
 
 

@@ -1,0 +1,281 @@
+"""Run a sweep of trials on local worker processes or on Ray, resumably, into a store.
+
+The grid: every (robot, scenario, method, object, task index). Tasks come from a task file
+or are sampled with ``BENCH_SEED`` (task k of an object is the same whatever the number of
+trials), so two runs of the same command run the same trials; finished trials (by
+:func:`dyngrasp.bench.store.trial_id`) are skipped.
+
+Local backend: ``workers`` processes, each running one trial at a time. A trial that
+raises is recorded as ``crashed``; one that runs longer than ``wall_limit_s`` seconds of
+wall time, or whose worker dies, is recorded as ``wall_limit`` / ``crashed`` and the
+worker replaced. Interrupting the sweep loses only the trials in flight.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from multiprocessing.connection import wait
+
+from dyngrasp import __version__
+from dyngrasp.bench.store import ResultStore, trial_id
+from dyngrasp.errors import DyngraspError
+from dyngrasp.motions import Task, read_tasks, sample_tasks
+
+#: Seed of the tasks of every sweep that has no task file (documented, fixed).
+BENCH_SEED = 2021
+DEFAULT_WALL_LIMIT_S = 600.0
+SWEEP_FAILURES = ("crashed", "wall_limit")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    tid: str
+    task_index: int
+    task: dict
+    method: str
+    options: dict = field(default_factory=dict)
+
+
+def build_grid(
+    robots: list[str],
+    scenarios: list[str],
+    methods: list[str],
+    objects: list[str],
+    trials: int,
+    options: dict | None = None,
+    task_file: str | None = None,
+) -> list[TrialSpec]:
+    """The trials of a sweep, in a fixed order (task-major, so partial sweeps are balanced)."""
+    options = dict(options or {})
+    if task_file:
+        tasks: list[tuple[int, Task]] = list(enumerate(read_tasks(task_file)))
+    else:
+        tasks = []
+        for r in robots:
+            for s in scenarios:
+                sampled = sample_tasks(r, s, objects, trials, BENCH_SEED)
+                tasks += [(i // len(objects), t) for i, t in enumerate(sampled)]
+    grid = []
+    for index, task in tasks:
+        d = task.to_dict()
+        for m in methods:
+            grid.append(TrialSpec(trial_id(d, m, options), index, d, m, options))
+    return grid
+
+
+def _failed_result(spec: TrialSpec, reason: str, wall_s: float) -> dict:
+    return {
+        **spec.task,
+        "method": spec.method,
+        "success": False,
+        "grasp_time_s": None,
+        "sim_time_s": 0.0,
+        "num_grasp_switches": 0,
+        "num_ik_calls": 0,
+        "num_replans": 0,
+        "failure_reason": reason,
+        "planner_ms_p50": None,
+        "planner_ms_p99": None,
+        "cycle_ms_p50": None,
+        "cycle_ms_p99": None,
+        "wall_s": round(wall_s, 3),
+        "version": __version__,
+    }
+
+
+def run_spec(spec: TrialSpec) -> dict:
+    """Run one trial; an exception becomes a ``crashed`` result (with the error's last line)."""
+    from dyngrasp.pipeline.trial import TrialOptions, run_trial
+
+    t0 = time.perf_counter()
+    try:
+        opts = TrialOptions(method=spec.method, **spec.options)
+        return run_trial(Task.from_dict(spec.task), opts).to_dict()
+    except Exception as e:  # noqa: BLE001  (a crashed trial is a result, not a sweep failure)
+        r = _failed_result(spec, "crashed", time.perf_counter() - t0)
+        r["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:300]
+        r["traceback_tail"] = traceback.format_exc().splitlines()[-1][:300]
+        return r
+
+
+def _worker(conn) -> None:
+    import dyngrasp.bullet  # noqa: F401  (quiet PyBullet import)
+
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        conn.send(run_spec(TrialSpec(**msg)))
+
+
+@dataclass
+class SweepStats:
+    total: int
+    skipped: int
+    ran: int = 0
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        return {
+            **asdict(self),
+            "trials_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
+            "sim_to_wall": self.sim_s / self.wall_s if self.wall_s > 0 else None,
+        }
+
+
+def _progress(total: int, quiet: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="trial", disable=quiet, dynamic_ncols=True)
+
+
+def run_local(
+    todo: list[TrialSpec],
+    store: ResultStore,
+    workers: int,
+    wall_limit_s: float,
+    stats: SweepStats,
+    quiet: bool = False,
+) -> None:
+    ctx = mp.get_context("spawn")
+    pending = list(reversed(todo))
+    slots: dict = {}  # conn -> (process, spec, start)
+    bar = _progress(len(todo), quiet)
+
+    def start_worker():
+        parent, child = ctx.Pipe()
+        proc = ctx.Process(target=_worker, args=(child,), daemon=True)
+        proc.start()
+        child.close()
+        return parent, proc
+
+    def record(spec: TrialSpec, result: dict) -> None:
+        store.add(spec.tid, spec.task_index, result)
+        stats.ran += 1
+        stats.sim_s += float(result.get("sim_time_s") or 0.0)
+        bar.update(1)
+
+    idle = [start_worker() for _ in range(min(workers, len(todo)))]
+    try:
+        while pending or slots:
+            while idle and pending:
+                conn, proc = idle.pop()
+                spec = pending.pop()
+                conn.send(asdict(spec))
+                slots[conn] = (proc, spec, time.perf_counter())
+            ready = wait(list(slots) + [p.sentinel for p, _, _ in slots.values()], timeout=1.0)
+            now = time.perf_counter()
+            for conn in list(slots):
+                proc, spec, start = slots[conn]
+                if conn in ready:
+                    try:
+                        result = conn.recv()
+                    except EOFError:
+                        result = None
+                    del slots[conn]
+                    if result is None:
+                        record(spec, _failed_result(spec, "crashed", now - start))
+                        proc.kill()
+                        idle.append(start_worker())
+                    else:
+                        record(spec, result)
+                        idle.append((conn, proc))
+                elif not proc.is_alive() or now - start > wall_limit_s:
+                    reason = "wall_limit" if proc.is_alive() else "crashed"
+                    proc.kill()
+                    del slots[conn]
+                    record(spec, _failed_result(spec, reason, now - start))
+                    if pending:
+                        idle.append(start_worker())
+    finally:
+        bar.close()
+        for conn, proc in idle:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+            proc.join(timeout=5)
+        for proc, _, _ in slots.values():
+            proc.kill()
+
+
+def run_ray(
+    todo: list[TrialSpec],
+    store: ResultStore,
+    address: str | None,
+    wall_limit_s: float,
+    stats: SweepStats,
+    quiet: bool = False,
+) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise DyngraspError("--backend ray needs Ray: pip install 'dyngrasp[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(max_retries=0)(run_spec)
+    bar = _progress(len(todo), quiet)
+    try:
+        inflight = {remote.remote(s): (s, time.perf_counter()) for s in todo}
+        while inflight:
+            done, _ = ray.wait(list(inflight), num_returns=1, timeout=1.0)
+            now = time.perf_counter()
+            for ref in done:
+                spec, start = inflight.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except Exception:  # noqa: BLE001  (a lost worker is a crashed trial)
+                    result = _failed_result(spec, "crashed", now - start)
+                store.add(spec.tid, spec.task_index, result)
+                stats.ran += 1
+                stats.sim_s += float(result.get("sim_time_s") or 0.0)
+                bar.update(1)
+            for ref, (spec, start) in list(inflight.items()):
+                if now - start > wall_limit_s:
+                    ray.cancel(ref, force=True)
+                    del inflight[ref]
+                    store.add(
+                        spec.tid, spec.task_index, _failed_result(spec, "wall_limit", now - start)
+                    )
+                    stats.ran += 1
+                    bar.update(1)
+    finally:
+        bar.close()
+        if started_here:
+            ray.shutdown()
+
+
+def run_sweep(
+    grid: list[TrialSpec],
+    db: str,
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    wall_limit_s: float = DEFAULT_WALL_LIMIT_S,
+    quiet: bool = False,
+) -> dict:
+    """Run the unfinished trials of ``grid`` into the store ``db``; returns sweep stats."""
+    if backend not in ("local", "ray"):
+        raise DyngraspError(f"unknown backend {backend!r}: choose local or ray")
+    store = ResultStore(db)
+    try:
+        done = store.finished_ids()
+        todo = [s for s in grid if s.tid not in done]
+        stats = SweepStats(total=len(grid), skipped=len(grid) - len(todo))
+        t0 = time.perf_counter()
+        if todo:
+            if backend == "local":
+                run_local(todo, store, workers, wall_limit_s, stats, quiet)
+            else:
+                run_ray(todo, store, address, wall_limit_s, stats, quiet)
+        stats.wall_s = time.perf_counter() - t0
+        out = stats.as_dict()
+        out["rows"] = store.count()
+        return out
+    finally:
+        store.close()

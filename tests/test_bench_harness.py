@@ -1,0 +1,110 @@
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+
+from dyngrasp.bench.report import report, wilson
+from dyngrasp.bench.runner import build_grid, run_sweep
+from dyngrasp.bench.store import ResultStore
+
+OPTS = {"object_kind": "primitive"}
+
+
+def _rows(db) -> list[str]:
+    with sqlite3.connect(db) as c:
+        return [r[0] for r in c.execute("SELECT trial_id FROM trials")]
+
+
+def test_grid_is_deterministic_and_prefix_stable():
+    a = build_grid(["ur5"], ["linear"], ["simple"], ["cube", "sugar_box"], 3, OPTS)
+    b = build_grid(["ur5"], ["linear"], ["simple"], ["cube", "sugar_box"], 3, OPTS)
+    c = build_grid(["ur5"], ["linear"], ["simple"], ["cube", "sugar_box"], 5, OPTS)
+    assert [s.tid for s in a] == [s.tid for s in b]
+    assert {s.tid for s in a} <= {s.tid for s in c}
+    assert len({s.tid for s in c}) == len(c) == 10
+
+
+def test_sweep_resumes_and_reports(tmp_path):
+    db = tmp_path / "r.sqlite"
+    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
+    s1 = run_sweep(grid[:1], str(db), workers=1, quiet=True)
+    assert s1["ran"] == 1 and s1["rows"] == 1
+    s2 = run_sweep(grid, str(db), workers=1, quiet=True)
+    assert s2["skipped"] == 1 and s2["ran"] == 1 and s2["rows"] == 2
+    assert sorted(_rows(db)) == sorted(s.tid for s in grid)
+    table = report(str(db), str(tmp_path / "rep"))
+    cell = table["ur5"]["simple"]["linear"]
+    assert cell["n"] == 2 and 0.0 <= cell["success"] <= 1.0
+    for f in ["table1.md", "table1.csv", "per_object.md", "fig6.png"]:
+        assert (tmp_path / "rep" / f).stat().st_size > 0
+
+
+def test_a_crashing_trial_is_recorded_not_lost(tmp_path):
+    db = tmp_path / "r.sqlite"
+    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
+    run_sweep(grid, str(db), workers=1, quiet=True)
+    store = ResultStore(db)
+    [row] = store.results()
+    store.close()
+    assert row["failure_reason"] == "crashed" and "nope" in row["error"]
+
+
+def test_killed_sweep_reruns_to_exactly_one_row_per_trial(tmp_path):
+    db = tmp_path / "r.sqlite"
+    argv = [
+        sys.executable,
+        "-m",
+        "dyngrasp.cli",
+        "bench",
+        "--robot",
+        "ur5",
+        "--scenario",
+        "linear",
+        "--method",
+        "simple",
+        "--object",
+        "cube",
+        "--trials",
+        "4",
+        "--workers",
+        "2",
+        "--objects",
+        "primitive",
+        "--db",
+        str(db),
+        "--json",
+    ]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 240
+    while time.time() < deadline and (not db.exists() or len(_rows(db)) < 1):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    partial = len(_rows(db))
+    assert 1 <= partial < 4
+    out = subprocess.run(argv, capture_output=True, text=True, check=True)
+    stats = json.loads(out.stdout)
+    assert stats["skipped"] == partial and stats["rows"] == 4
+    ids = _rows(db)
+    assert len(ids) == len(set(ids)) == 4
+
+
+def test_wilson_interval():
+    lo, hi = wilson(87, 100)
+    assert lo == pytest.approx(0.7902, abs=1e-3) and hi == pytest.approx(0.9224, abs=1e-3)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_ray_backend_runs_a_sweep(tmp_path):
+    pytest.importorskip("ray")
+    db = tmp_path / "r.sqlite"
+    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
+    s = run_sweep(grid, str(db), backend="ray", quiet=True)
+    assert s["ran"] == 2 and s["rows"] == 2
