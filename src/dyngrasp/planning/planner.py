@@ -1,0 +1,341 @@
+"""A seeded bidirectional RRT-Connect in joint space (the paper, Sec. IV-D).
+
+The paper seeds each plan with the previous time step's solution, "a new trajectory that
+is close to the previous plan and prevents fluctuation". :class:`SeededPlanner` does so in
+three stages, cheapest first:
+
+1. **Direct edge.** The straight joint-space edge start -> goal; while the object moves in
+   free space this is usually the answer.
+2. **Retarget** (``seeded_used='retarget'``). The previous path, cut where the new start
+   projects onto it, with its last waypoint (the old goal) replaced by the new goal, or
+   kept with the new goal appended: ``[start, seed[j+1:-1], goal]`` then
+   ``[start, seed[j+1:], goal]``. If every edge is free it is shortcut and returned.
+3. **Seeded trees** (``seeded_used='tree'``). RRT-Connect whose start tree begins as the
+   chain start -> seed waypoints that stays free (the valid prefix of the retargeted
+   path) and whose goal tree begins as the valid suffix walked back from the goal; the
+   remaining free seed waypoints are the first sampling targets. The search only has to
+   bridge the part of the old path the moved scene invalidated.
+
+With ``seeding=False`` or no seed path, stage 3 runs on bare trees
+(``seeded_used='none'``): the "No Traj. Seeding" ablation. Every result is shortcut
+(:mod:`dyngrasp.planning.shortcut`; fewer attempts for a retargeted path, which was
+shortcut when it was planned).
+
+Validation: the search checks edges at ``EDGE_STEP_RAD``, which can miss a contact that
+lies between two checked configurations (a finger grazing the target or the 2 cm slab).
+Every edge of the result is therefore re-checked on a grid ``VALIDATE_REFINE`` times
+finer; an edge that fails is replaced by a detour searched at half the step; if no detour
+is found, the whole plan is searched again at half the step.
+
+Configuration space: the robot's joint limits (rad); continuous joints carry their
+``[-2 pi, 2 pi]`` planning range, so no angle wrapping happens and a path's joint values
+are commanded as they are. Samples are drawn from the limits intersected with the box
+spanned by start, goal and seed widened by ``pi`` on each joint (every joint may still
+turn half a revolution past either end). Edges are checked at ``EDGE_STEP_RAD`` (max over
+joints) in bisection order; tree nodes are at most ``step_rad`` (Euclidean, rad) apart.
+
+Determinism: the result is a function of the inputs and the draws of ``rng``, as long as
+the wall-clock cap ``max_time_s`` does not bind (``max_iters`` is the deterministic cap).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
+from dyngrasp.planning.shortcut import EdgeChecker, shortcut
+from dyngrasp.robots import RobotSpec
+
+_TRAPPED, _ADVANCED, _REACHED = 0, 1, 2
+#: A returned path is re-checked on a grid this many times finer than its edges were.
+VALIDATE_REFINE = 2
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A plan: ``path`` (K, dof) waypoints (rad) from start to goal, or None on failure;
+    ``seeded_used`` which seeding produced it ('retarget', 'tree' or 'none'); ``iters``
+    RRT-Connect iterations; ``checks`` configurations collision-checked (the shortcut's
+    included); ``time_s`` wall time (s)."""
+
+    path: np.ndarray | None
+    seeded_used: str
+    iters: int
+    checks: int
+    time_s: float
+
+    @property
+    def success(self) -> bool:
+        return self.path is not None
+
+
+class _Tree:
+    """Nodes (n, dof) with parent indices (-1 at roots)."""
+
+    def __init__(self, dof: int, capacity: int = 256) -> None:
+        self.q = np.empty((capacity, dof))
+        self.parent = np.empty(capacity, np.int64)
+        self.n = 0
+
+    def add(self, q: np.ndarray, parent: int) -> int:
+        if self.n == len(self.q):
+            self.q = np.concatenate([self.q, np.empty_like(self.q)])
+            self.parent = np.concatenate([self.parent, np.empty_like(self.parent)])
+        self.q[self.n] = q
+        self.parent[self.n] = parent
+        self.n += 1
+        return self.n - 1
+
+    def nearest(self, q: np.ndarray) -> int:
+        d = self.q[: self.n] - q
+        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
+
+    def branch(self, i: int) -> list[np.ndarray]:
+        """Configurations from node ``i`` up to its root."""
+        out = []
+        while i >= 0:
+            out.append(self.q[i])
+            i = int(self.parent[i])
+        return out
+
+
+class SeededPlanner:
+    """Seeded RRT-Connect over ``scene`` for ``robot``.
+
+    ``rng`` (Generator or seed) drives sampling and shortcutting; ``max_time_s`` (s) and
+    ``max_iters`` cap each search; ``step_rad`` (rad, Euclidean) is the tree's extension
+    step; ``shortcut_iters`` random shortcut attempts; ``edge_step_rad`` (rad, max over
+    joints) the spacing of the configurations checked on an edge; ``seeding=False``
+    ignores seed paths; ``ignore_target`` plans without the target body (the final
+    approach).
+    """
+
+    def __init__(
+        self,
+        scene: PlanningScene,
+        robot: RobotSpec,
+        rng: np.random.Generator | int | None = None,
+        max_time_s: float = 0.25,
+        max_iters: int = 3000,
+        step_rad: float = 1.0,
+        shortcut_iters: int = 8,
+        edge_step_rad: float = EDGE_STEP_RAD,
+        seeding: bool = True,
+        ignore_target: bool = False,
+    ) -> None:
+        self.scene = scene
+        self.robot = robot
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.max_time_s = float(max_time_s)
+        self.max_iters = int(max_iters)
+        self.step = float(step_rad)
+        self.edge_step = float(edge_step_rad)
+        self.shortcut_iters = int(shortcut_iters)
+        self.seeding = bool(seeding)
+        self.ignore_target = bool(ignore_target)
+
+    # ------------------------------------------------------------------ entry point
+    def plan(
+        self, start: np.ndarray, goal: np.ndarray, seed_path: np.ndarray | None = None
+    ) -> PlanResult:
+        """A collision-free path start (dof,) -> goal (dof,), seeded by ``seed_path``
+        (K, dof), the previous plan, when seeding is on. Start and goal must be within the
+        joint limits and collision-free, else the plan fails at once."""
+        t0 = time.perf_counter()
+        start = np.asarray(start, float)
+        goal = np.asarray(goal, float)
+        chk = EdgeChecker(self.scene, self.ignore_target, self.edge_step)
+        lo, hi = self.robot.lower, self.robot.upper
+        inside = np.all((start >= lo - 1e-9) & (start <= hi + 1e-9)) and np.all(
+            (goal >= lo - 1e-9) & (goal <= hi + 1e-9)
+        )
+        if not inside or not np.all(chk.free(np.stack([start, goal]))):
+            return PlanResult(None, "none", 0, chk.checks, time.perf_counter() - t0)
+        seed = None
+        if self.seeding and seed_path is not None and len(seed_path) >= 2:
+            seed = np.asarray(seed_path, float)
+        iters, used = 0, "none"
+        # A path failing validation is repaired edge by edge; if that fails it is planned
+        # again with edges checked twice as finely.
+        for step in (self.edge_step, 0.5 * self.edge_step):
+            chk.step_rad = step
+            path, used, it = self._search(chk, t0, start, goal, seed)
+            iters += it
+            if path is None:
+                break
+            n_short = self.shortcut_iters // 4 if used == "retarget" else self.shortcut_iters
+            path = shortcut(path, chk, self.rng, n_short)
+            path, it = self._validated(chk, t0, path)
+            iters += it
+            if path is not None:
+                return PlanResult(path, used, iters, chk.checks, time.perf_counter() - t0)
+        return PlanResult(None, used, iters, chk.checks, time.perf_counter() - t0)
+
+    def _validated(self, chk, t0, path) -> tuple[np.ndarray | None, int]:
+        """``path`` with every edge free on a ``VALIDATE_REFINE`` times finer grid; an edge
+        that is not is replaced by a detour planned at half the step and validated the same
+        way. (None, iterations) if a detour is not found."""
+        out = [path[0]]
+        iters = 0
+        for a, b in zip(path[:-1], path[1:], strict=True):
+            if chk.edge_free(a, b, refine=VALIDATE_REFINE):
+                out.append(b)
+                continue
+            step = chk.step_rad
+            chk.step_rad = 0.5 * step
+            try:
+                sub, it = self._rrt_connect(chk, t0, a, b, [a], [b], [])
+                iters += it
+                if sub is None:
+                    return None, iters
+                sub = shortcut(sub, chk, self.rng, 0)
+                if not all(
+                    chk.edge_free(x, y, refine=VALIDATE_REFINE)
+                    for x, y in zip(sub[:-1], sub[1:], strict=True)
+                ):
+                    return None, iters
+            finally:
+                chk.step_rad = step
+            out.extend(sub[1:])
+        return np.array(out), iters
+
+    def _search(self, chk, t0, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
+        """(path, seeding used, iterations) before shortcutting."""
+        if chk.edge_free(start, goal):
+            return np.stack([start, goal]), "none", 0
+        if seed is None:
+            path, iters = self._rrt_connect(chk, t0, start, goal, [start], [goal], [])
+            return path, "none", iters
+        return self._seeded(chk, t0, start, goal, seed)
+
+    # ------------------------------------------------------------------ seeding
+    def _seeded(self, chk, t0, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
+        j = _nearest_segment(seed, start)
+        middle = seed[j + 1 : -1]
+        free_mid = chk.free(middle) if len(middle) else np.zeros(0, bool)
+        old_goal_free = bool(chk.free(seed[-1])[0])
+        # Nodes: 0 = start, 1..m = middle waypoints, m+1 = old goal, m+2 = goal.
+        m = len(middle)
+        cache: dict[tuple[int, int], bool] = {(0, m + 2): False}
+        nodes = np.vstack([start, middle, seed[-1], goal])
+        ok_node = np.concatenate([[True], free_mid, [old_goal_free], [True]])
+
+        def edge(a: int, b: int) -> bool:
+            key = (a, b)
+            if key not in cache:
+                cache[key] = bool(ok_node[a] and ok_node[b]) and chk.edge_free(nodes[a], nodes[b])
+            return cache[key]
+
+        def chain_ok(idx: list[int]) -> bool:
+            return all(edge(a, b) for a, b in zip(idx[:-1], idx[1:], strict=True))
+
+        replace = [0, *range(1, m + 1), m + 2]
+        append = [0, *range(1, m + 2), m + 2]
+        for idx in (replace, append):
+            if all(ok_node[idx]) and chain_ok(idx):
+                return nodes[idx], "retarget", 0
+        # Valid prefix from the start and valid suffix back from the goal, along the
+        # retargeted path with the old goal kept.
+        prefix = [0]
+        for k in append[1:-1]:
+            if not edge(prefix[-1], k):
+                break
+            prefix.append(k)
+        suffix = [m + 2]
+        for k in reversed(append[1:-1]):
+            if k <= prefix[-1] or not edge(k, suffix[-1]):
+                break
+            suffix.append(k)
+        targets = [
+            nodes[k] for k in range(1, m + 2) if ok_node[k] and k not in prefix and k not in suffix
+        ]
+        path, iters = self._rrt_connect(
+            chk, t0, start, goal, list(nodes[prefix]), list(nodes[suffix]), targets, seed
+        )
+        return path, "tree", iters
+
+    # ------------------------------------------------------------------ RRT-Connect
+    def _rrt_connect(
+        self,
+        chk: EdgeChecker,
+        t0: float,
+        start: np.ndarray,
+        goal: np.ndarray,
+        start_chain: list[np.ndarray],
+        goal_chain: list[np.ndarray],
+        targets: list[np.ndarray],
+        seed: np.ndarray | None = None,
+    ) -> tuple[np.ndarray | None, int]:
+        """Bidirectional RRT-Connect from trees initialised as the chains (each a list
+        of configurations joined by free edges, rooted at start / goal); ``targets`` are
+        sampled first, in order. Returns (path or None, iterations)."""
+        dof = len(start)
+        ta, tb = _Tree(dof), _Tree(dof)
+        for tree, chain in ((ta, start_chain), (tb, goal_chain)):
+            parent = -1
+            for q in chain:
+                parent = tree.add(q, parent)
+        ta_is_start = True
+        lo, hi = self._sampling_box(start, goal, seed)
+        targets = list(targets)
+        it = 0
+        while it < self.max_iters and time.perf_counter() - t0 < self.max_time_s:
+            it += 1
+            q_rand = targets.pop(0) if targets else self.rng.uniform(lo, hi)
+            status, new = self._extend(chk, ta, q_rand)
+            if status != _TRAPPED:
+                q_new = ta.q[new]
+                status_b, new_b = self._connect(chk, tb, q_new)
+                if status_b == _REACHED:
+                    a_branch = ta.branch(new)
+                    b_branch = tb.branch(new_b)
+                    if ta_is_start:
+                        path = a_branch[::-1] + b_branch[1:]
+                    else:
+                        path = b_branch[::-1] + a_branch[1:]
+                    return np.array(path), it
+            ta, tb = tb, ta
+            ta_is_start = not ta_is_start
+        return None, it
+
+    def _extend(self, chk: EdgeChecker, tree: _Tree, q: np.ndarray) -> tuple[int, int]:
+        i = tree.nearest(q)
+        a = tree.q[i]
+        d = q - a
+        dist = float(np.sqrt(d @ d))
+        if dist < 1e-12:
+            return _REACHED, i
+        if dist > self.step:
+            b = a + d * (self.step / dist)
+            reached = False
+        else:
+            b = q
+            reached = True
+        if not chk.edge_free(a, b):
+            return _TRAPPED, -1
+        return (_REACHED if reached else _ADVANCED), tree.add(b, i)
+
+    def _connect(self, chk: EdgeChecker, tree: _Tree, q: np.ndarray) -> tuple[int, int]:
+        while True:
+            status, new = self._extend(chk, tree, q)
+            if status != _ADVANCED:
+                return status, new
+
+    def _sampling_box(self, start, goal, seed) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.vstack([start, goal] + ([] if seed is None else [seed]))
+        lo = np.maximum(self.robot.lower, pts.min(axis=0) - np.pi)
+        hi = np.minimum(self.robot.upper, pts.max(axis=0) + np.pi)
+        return lo, hi
+
+
+def _nearest_segment(path: np.ndarray, q: np.ndarray) -> int:
+    """Index j of the segment path[j] -> path[j+1] nearest ``q`` (Euclidean)."""
+    a = path[:-1]
+    d = path[1:] - a
+    den = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    s = np.clip(np.einsum("ij,ij->i", q - a, d) / den, 0.0, 1.0)
+    proj = a + s[:, None] * d
+    return int(np.argmin(np.linalg.norm(proj - q, axis=1)))

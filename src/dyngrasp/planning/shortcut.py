@@ -1,0 +1,199 @@
+"""Path shortcutting in joint space against a :class:`~dyngrasp.planning.scene.PlanningScene`.
+
+A path is a waypoint array (K, dof) in radians, joined by straight joint-space edges.
+:func:`shortcut` first merges collinear waypoints and drops redundant ones greedily, then
+tries random shortcuts (two random points on the path, each anywhere along an edge, joined
+by a straight edge that replaces the stretch between them when it is collision-free) and
+ends with another redundancy pass. Every edge that enters the result is checked by
+:meth:`EdgeChecker.edge_free`, so the result is collision-free at the checker's
+resolution whenever the input was; every replacement is a chord of the stretch it
+replaces, so the Euclidean joint-space length never grows. The result depends only on
+the input and the draws of ``rng``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
+
+
+def edge_configurations(
+    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
+) -> np.ndarray:
+    """The configurations (n, dof) checked on the edge a -> b at most ``step_rad`` (rad,
+    max over joints) apart, endpoint ``a`` excluded and ``b`` included, in bisection
+    order (``b``, the midpoint, the quarter points, ...) so a collision is found early.
+
+    With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
+    that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
+    n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
+    m = n * refine
+    order = _bisection_order(m)
+    if refine > 1:
+        order = order[np.mod(order, refine) != 0]
+    s = order / m
+    return a + s[:, None] * (b - a)
+
+
+_ORDER_CACHE: dict[int, np.ndarray] = {}
+
+
+def _bisection_order(n: int) -> np.ndarray:
+    """The indices 1..n in coarse-to-fine order: n first (the far endpoint), then the
+    midpoints of ever finer halvings of [0, n]."""
+    got = _ORDER_CACHE.get(n)
+    if got is not None:
+        return got
+    order = [n]
+    seen = {0, n}
+    queue = [(0, n)]
+    while queue:
+        nxt = []
+        for lo, hi in queue:
+            if hi - lo < 2:
+                continue
+            mid = (lo + hi) // 2
+            if mid not in seen:
+                seen.add(mid)
+                order.append(mid)
+            nxt.append((lo, mid))
+            nxt.append((mid, hi))
+        queue = nxt
+    out = np.array(order, float)
+    if len(_ORDER_CACHE) < 4096:
+        _ORDER_CACHE[n] = out
+    return out
+
+
+class EdgeChecker:
+    """Edge and configuration checks with a count of the configurations checked.
+
+    ``checks`` counts every configuration handed to the scene, including those of
+    edges found in collision (``PlanningScene.checks`` counts only the edges found free).
+    """
+
+    def __init__(
+        self, scene: PlanningScene, ignore_target: bool = False, step_rad: float = EDGE_STEP_RAD
+    ) -> None:
+        self.scene = scene
+        self.ignore_target = ignore_target
+        self.step_rad = step_rad
+        self.checks = 0
+
+    def free(self, q: np.ndarray) -> np.ndarray:
+        """Collision-free flags (N,) of configurations (N, dof)."""
+        q = np.atleast_2d(q)
+        self.checks += len(q)
+        return self.scene.free(q, self.ignore_target)
+
+    def edge_free(self, a: np.ndarray, b: np.ndarray, refine: int = 1) -> bool:
+        """Is the straight edge a -> b free at ``step_rad``? ``a`` is assumed free (it is
+        not checked); ``b`` is checked. ``refine`` > 1 checks only the configurations a
+        ``refine`` times finer grid adds (see :func:`edge_configurations`)."""
+        free = self.scene.free
+        for q in edge_configurations(a, b, self.step_rad, refine):
+            self.checks += 1
+            if not free(q, self.ignore_target)[0]:
+                return False
+        return True
+
+
+def path_length(path: np.ndarray) -> float:
+    """Euclidean joint-space length (rad) of a waypoint path (K, dof)."""
+    path = np.asarray(path, float)
+    if len(path) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def remove_redundant(path: np.ndarray, checker: EdgeChecker) -> np.ndarray:
+    """Greedy visibility pass: from each kept waypoint jump to the farthest later waypoint
+    it sees (farthest first, so each kept waypoint costs one free-edge check and the
+    blocked ones usually fail after a few configurations)."""
+    path = _dedupe(path)
+    if len(path) <= 2:
+        return path
+    kept = [0]
+    while kept[-1] < len(path) - 1:
+        i = kept[-1]
+        j = len(path) - 1
+        while j > i + 1 and not checker.edge_free(path[i], path[j]):
+            j -= 1
+        kept.append(j)
+    return path[kept]
+
+
+def shortcut(
+    path: np.ndarray,
+    scene: PlanningScene | EdgeChecker,
+    rng: np.random.Generator,
+    iters: int = 8,
+    ignore_target: bool = False,
+) -> np.ndarray:
+    """A shorter collision-free path (K', dof) with the same endpoints as ``path`` (K, dof).
+
+    ``iters`` random shortcut attempts between the two redundancy passes; attempts stop
+    early once the path is a single edge. ``scene`` may be an :class:`EdgeChecker` to
+    accumulate its check count.
+    """
+    checker = scene if isinstance(scene, EdgeChecker) else EdgeChecker(scene, ignore_target)
+    path = remove_redundant(merge_collinear(np.asarray(path, float)), checker)
+    changed = False
+    for _ in range(iters):
+        if len(path) <= 2:
+            break
+        new = _random_shortcut(path, checker, rng)
+        changed = changed or new is not path
+        path = new
+    return remove_redundant(path, checker) if changed else path
+
+
+def merge_collinear(path: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Drop interior waypoints lying on the straight edge between their neighbours and
+    between them (no check needed: the merged edge is the union of the two)."""
+    path = _dedupe(path)
+    if len(path) <= 2:
+        return path
+    kept = [path[0]]
+    for i in range(1, len(path) - 1):
+        a, b, c = kept[-1], path[i], path[i + 1]
+        u, w = b - a, c - b
+        nu, nw = np.linalg.norm(u), np.linalg.norm(w)
+        if nu > 0 and nw > 0 and u @ w >= (1 - tol) * nu * nw:
+            continue
+        kept.append(b)
+    kept.append(path[-1])
+    return np.array(kept)
+
+
+def _random_shortcut(path: np.ndarray, checker: EdgeChecker, rng: np.random.Generator):
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = cum[-1]
+    s1, s2 = np.sort(rng.uniform(0.0, total, 2))
+    i = min(int(np.searchsorted(cum, s1, side="right")) - 1, len(seg) - 1)
+    j = min(int(np.searchsorted(cum, s2, side="right")) - 1, len(seg) - 1)
+    if j <= i:
+        return path
+    a = path[i] + (s1 - cum[i]) / max(seg[i], 1e-12) * (path[i + 1] - path[i])
+    b = path[j] + (s2 - cum[j]) / max(seg[j], 1e-12) * (path[j + 1] - path[j])
+    if not checker.edge_free(a, b):
+        return path
+    return _dedupe(np.vstack([path[: i + 1], a, b, path[j + 1 :]]))
+
+
+def _dedupe(path: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Drop waypoints within ``tol`` (rad, max over joints) of the previous kept one; both
+    endpoints stay."""
+    if len(path) <= 2:
+        return path
+    out = [path[0]]
+    for q in path[1:-1]:
+        if np.max(np.abs(q - out[-1])) > tol:
+            out.append(q)
+    if len(out) > 1 and np.max(np.abs(path[-1] - out[-1])) <= tol:
+        out[-1] = path[-1]
+    else:
+        out.append(path[-1])
+    return np.array(out)

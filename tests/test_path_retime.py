@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+
+from dyngrasp.planning.path_retime import (
+    BLEND_DEVIATION_RAD,
+    BlendedPath,
+    _polyline_distance,
+    retime_path,
+)
+from dyngrasp.planning.trajectory import EXECUTION_DT
+from dyngrasp.robots import get_robot
+
+ROBOTS = [get_robot("ur5"), get_robot("mico")]
+
+
+def _random_case(robot, rng, moving: bool):
+    k = int(rng.integers(2, 6))
+    q0 = robot.home + rng.normal(0, 0.3, robot.dof)
+    path = np.vstack([q0, q0 + np.cumsum(rng.normal(0, 0.7, (k - 1, robot.dof)), axis=0)])
+    v0 = rng.uniform(-1, 1, robot.dof) * robot.max_velocity if moving else np.zeros(robot.dof)
+    return path, v0
+
+
+def _check_limits_and_ends(traj, path, v0, robot, t0):
+    assert traj.t0 == t0 and traj.dt == pytest.approx(EXECUTION_DT)
+    np.testing.assert_allclose(traj.positions[0], path[0], atol=1e-12)
+    np.testing.assert_allclose(traj.velocities[0], v0, atol=1e-12)
+    np.testing.assert_allclose(traj.positions[-1], path[-1], atol=1e-9)
+    np.testing.assert_array_equal(traj.velocities[-1], 0.0)
+    vel = np.abs(traj.velocities) / robot.max_velocity
+    acc = np.abs(np.diff(traj.velocities, axis=0)) / EXECUTION_DT / robot.max_acceleration
+    assert vel.max() <= 1.0 + 1e-6
+    assert acc.max() <= 1.0 + 1e-6
+    # positions are the integral of the velocities (trapezoidal rule, 240 Hz)
+    step = np.diff(traj.positions, axis=0)
+    mid = 0.5 * (traj.velocities[1:] + traj.velocities[:-1]) * EXECUTION_DT
+    assert np.max(np.abs(step - mid)) < 2e-3
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=lambda r: r.name)
+def test_retimed_from_rest_follows_the_path_within_limits(robot):
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        path, v0 = _random_case(robot, rng, moving=False)
+        traj = retime_path(2.0, path, v0, robot)
+        _check_limits_and_ends(traj, path, v0, robot, 2.0)
+        # the corner blends keep every sample within their deviation of the polyline
+        dist = _polyline_distance(traj.positions, path)
+        assert dist.max() <= BLEND_DEVIATION_RAD + 1e-6
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=lambda r: r.name)
+def test_retimed_from_a_moving_arm_keeps_its_velocity(robot):
+    rng = np.random.default_rng(1)
+    for _ in range(25):
+        path, v0 = _random_case(robot, rng, moving=True)
+        traj = retime_path(0.5, path, v0, robot)
+        _check_limits_and_ends(traj, path, v0, robot, 0.5)
+        q, v = traj.sample(0.5)
+        np.testing.assert_allclose(q, path[0], atol=1e-12)
+        np.testing.assert_allclose(v, v0, atol=1e-12)
+
+
+def test_tangent_start_velocity_needs_no_blend():
+    robot = ROBOTS[0]
+    path = np.stack([robot.home, robot.home + np.array([1.0, -0.5, 0.5, 0.0, 0.3, 0.2])])
+    d = (path[1] - path[0]) / np.linalg.norm(path[1] - path[0])
+    v0 = 0.5 * d
+    traj = retime_path(0.0, path, v0, robot)
+    _check_limits_and_ends(traj, path, v0, robot, 0.0)
+    # it stays exactly on the straight edge
+    assert _polyline_distance(traj.positions, path).max() < 1e-9
+
+
+def test_moving_faster_than_the_path_allows_still_respects_limits():
+    robot = ROBOTS[0]
+    path = np.stack([robot.home, robot.home + np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])])
+    v0 = np.array([3.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    traj = retime_path(0.0, path, v0, robot)
+    _check_limits_and_ends(traj, path, v0, robot, 0.0)
+
+
+def test_straight_edge_is_time_optimal_bang_bang():
+    """One joint over a long edge: accelerate, cruise at the limit, decelerate."""
+    robot = ROBOTS[0]
+    dist = 3.0
+    path = np.stack([np.zeros(6), np.array([dist, 0, 0, 0, 0, 0])])
+    traj = retime_path(0.0, path, np.zeros(6), robot)
+    v, a = robot.max_velocity[0], robot.max_acceleration[0]
+    optimum = dist / v + v / a
+    assert optimum <= traj.duration <= optimum * 1.01 + 2 * EXECUTION_DT
+
+
+def test_path_at_its_goal_holds_or_stops():
+    robot = ROBOTS[0]
+    path = np.stack([robot.home, robot.home])
+    still = retime_path(1.0, path, np.zeros(6), robot)
+    assert len(still.positions) == 1
+    moving = retime_path(1.0, path, np.full(6, 0.5), robot)
+    _check_limits_and_ends(moving, path, np.full(6, 0.5), robot, 1.0)
+
+
+def test_reversal_stops_at_the_turning_waypoint():
+    robot = ROBOTS[0]
+    a = robot.home
+    b = a + np.array([0.5, 0, 0, 0, 0, 0])
+    geom = BlendedPath(np.stack([a, b, a]))
+    assert len(geom.stops) == 1
+    traj = retime_path(0.0, np.stack([a, b, a]), np.zeros(6), robot)
+    _check_limits_and_ends(traj, np.stack([a, b, a]), np.zeros(6), robot, 0.0)
+    assert traj.positions[:, 0].max() == pytest.approx(b[0], abs=1e-4)
