@@ -34,7 +34,8 @@ import numpy as np
 from dyngrasp.geometry import Pose, angle_between_rotations, invert_transform, make_transform
 from dyngrasp.grasps import GraspSet
 from dyngrasp.pipeline.clock import ComputeClock
-from dyngrasp.planning.retime import ruckig_to_goal
+from dyngrasp.planning.path_retime import retime_path
+from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import Predictor
@@ -66,6 +67,10 @@ class ControllerConfig:
     max_waypoint_jump_rad: float = 0.5
     #: Penetration (m) tolerated between the open gripper and the target at the grasp.
     grasp_margin_m: float = 0.003
+    #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
+    seeding: bool = True
+    #: Wall-time cap (s) of one motion plan.
+    plan_time_s: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -144,6 +149,10 @@ class DynamicGraspController:
         self.current: int | None = None
         self.planned_pregrasp: np.ndarray | None = None
         self.trajectory = JointTrajectory.hold(robot.home)
+        self.previous_path: np.ndarray | None = None
+        self.planner = SeededPlanner(
+            scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
+        )
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
@@ -256,17 +265,28 @@ class DynamicGraspController:
         return sols[np.argsort(joint_distance(sols, ref))]
 
     def _plan_to(self, arm: ArmState, goal: np.ndarray) -> JointTrajectory | None:
-        """Motion to ``goal`` starting where the arm will be when the plan takes effect."""
+        """Motion to ``goal`` starting where the arm will be when the plan takes effect.
+
+        The seeded planner finds a collision-free path in the scene (the target at its
+        predicted pose), seeded by the previous cycle's path unless seeding is off; the
+        path is retimed from the arm's velocity at that moment, and the timed trajectory is
+        checked once more against the target where it will be along the way.
+        """
         t_plan = time.perf_counter()
         t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
         q0, v0 = self.trajectory.sample(t_apply)
-        traj = ruckig_to_goal(
-            t_apply, q0, v0, goal, self.robot.max_velocity, self.robot.max_acceleration
-        )
-        ok = traj is not None and self._trajectory_free(traj)
+        seed = self.previous_path if self.cfg.seeding else None
+        result = self.planner.plan(q0, goal, seed)
+        traj = None
+        if result.path is not None:
+            traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
+            if not self._trajectory_free(traj):
+                traj = None
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
-        return traj if ok else None
+        if traj is not None:
+            self.previous_path = result.path
+        return traj
 
     def _trajectory_free(self, traj: JointTrajectory) -> bool:
         """Is the timed trajectory collision-free against the *moving* target?
