@@ -193,7 +193,7 @@ def _mesh_model(spec: ObjectSpec) -> ObjectModel:
     return ObjectModel(spec, "mesh", path, tuple(map(float, lo)), tuple(map(float, hi)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def object_model(name: str, kind: str = "mesh") -> ObjectModel:
     """The model of object ``name`` of ``kind`` ('mesh' or 'primitive'), built once per
     process. Objects without a YCB mesh (the cube) always use their primitive.

@@ -288,11 +288,12 @@ class DynamicGraspController:
             self.previous_path = result.path
         return traj
 
-    def _trajectory_free(self, traj: JointTrajectory) -> bool:
-        """Is the timed trajectory collision-free against the *moving* target?
+    def _trajectory_free(self, traj: JointTrajectory, ignore_target: bool = False) -> bool:
+        """Is the timed trajectory collision-free against the *moving* target and pad?
 
         Configurations are checked at most ``EDGE_STEP_RAD`` apart, each with the target
-        and pad placed where the predictor expects them at that configuration's time.
+        and pad placed where the predictor expects them at that configuration's time
+        (``ignore_target``: the fingers are meant to touch it, as in the final approach).
         """
         q = traj.positions
         step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
@@ -301,7 +302,7 @@ class DynamicGraspController:
         marks = np.append(marks, len(q) - 1)
         for k in marks:
             self._place_scene(self.pose_at(traj.t0 + k * traj.dt))
-            if not self.scene.free(q[k])[0]:
+            if not self.scene.free(q[k], ignore_target=ignore_target)[0]:
                 return False
         return True
 
@@ -370,6 +371,8 @@ class DynamicGraspController:
         if qs is None:
             return None
         traj = JointTrajectory.from_waypoints(t_start, np.array(times), np.vstack([q0, qs]))
+        if not self._trajectory_free(traj, ignore_target=True):
+            return None
         self.trajectory = traj
         self.phase = "grasping"
         self.stats.grasp_time_s = arm.t

@@ -253,12 +253,12 @@ class World:
             for j in self.finger_links
         )
 
-    def robot_touching(self, body: int, exclude_fingers: bool = False) -> bool:
-        """Is any robot link in contact with ``body``?"""
+    def robot_touching(self, body: int) -> bool:
+        """Does any robot link touch ``body``? Contact points count when the bodies meet
+        or interpenetrate (distance <= 0); PyBullet also reports points a few mm apart,
+        which are near misses, not contacts."""
         pts = p.getContactPoints(self.arm, body, physicsClientId=self.client)
-        if exclude_fingers:
-            pts = [q for q in pts if q[3] not in self.finger_links]
-        return len(pts) > 0
+        return any(q[8] <= 0.0 for q in pts)
 
     def tilt(self, body: int, reference: Pose) -> float:
         """Angle (rad) between the body's current z axis and its z axis in ``reference``."""
