@@ -215,3 +215,17 @@ def test_write_failures_leave_nothing_half_written(tmp_path):
     with pytest.raises(DyngraspError, match="cannot write task file"):
         write_tasks(tmp_path / "adir", tasks)
     assert {p.name for p in tmp_path.iterdir()} <= {"adir", "locked", "t.jsonl"}
+
+
+def test_slab_tasks_start_clear_of_the_robot_at_home():
+    from dyngrasp.motions import slab_pose
+    from dyngrasp.planning.scene import PlanningScene
+    from dyngrasp.robots import get_robot
+
+    for robot in ("ur5", "mico"):
+        spec = get_robot(robot)
+        for task in sample_tasks(robot, "slab", ["cube"], 15, 0):
+            scene = PlanningScene(spec)
+            scene.add_box(*slab_pose(task))
+            assert scene.free(spec.home)[0], task
+            scene.close()

@@ -31,6 +31,7 @@ its home configuration (base and lower links).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -222,3 +223,43 @@ def slab_pose(
     )
     quat = tuple(float(q) for q in yaw_quat(task.theta_rad + 0.5 * math.pi))
     return centre, quat, size
+
+
+#: Clearance (m) required between the robot at home and the slab.
+HOME_CLEARANCE_M = 0.02
+
+
+@functools.cache
+def _robot_at_home(robot: str) -> tuple[int, int]:
+    """A PyBullet client holding ``robot`` at its home configuration (one per process)."""
+    from dyngrasp.bullet import connect_direct, joint_indices, quiet_stdout
+    from dyngrasp.bullet import pybullet as p
+    from dyngrasp.robots import get_robot
+
+    spec = get_robot(robot)
+    client = connect_direct()
+    with quiet_stdout():
+        arm = p.loadURDF(str(spec.urdf_path), useFixedBase=True, physicsClientId=client)
+    for j, q in zip(joint_indices(arm, spec.arm_joints, client), spec.home, strict=True):
+        p.resetJointState(arm, j, float(q), physicsClientId=client)
+    return client, arm
+
+
+def slab_clear_of_home(task: Task) -> bool:
+    """Is ``task``'s slab at least ``HOME_CLEARANCE_M`` away from every link of the robot
+    at its home configuration? (A slab through the arm at home would start in collision.)"""
+    from dyngrasp.bullet import pybullet as p
+
+    client, arm = _robot_at_home(task.robot)
+    centre, quat, size = slab_pose(task)
+    shape = p.createCollisionShape(
+        p.GEOM_BOX, halfExtents=[0.5 * v for v in size], physicsClientId=client
+    )
+    slab = p.createMultiBody(
+        0, shape, basePosition=centre, baseOrientation=quat, physicsClientId=client
+    )
+    try:
+        near = p.getClosestPoints(arm, slab, HOME_CLEARANCE_M, physicsClientId=client)
+    finally:
+        p.removeBody(slab, physicsClientId=client)
+    return len(near) == 0

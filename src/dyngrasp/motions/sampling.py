@@ -10,7 +10,8 @@ sequence.
 Draws: ``theta_deg`` uniform in [0, 360); ``distance_m`` uniform in the robot's range;
 ``direction`` +1 or -1 with equal odds; ``object_yaw_rad`` uniform in [0, 2 pi);
 zmotion: ``z_start_m``, ``z_end_m`` uniform in [0.01, 0.4]; obstacles: placed by
-:func:`dyngrasp.motions.layout.place_obstacles`.
+:func:`dyngrasp.motions.layout.place_obstacles`; slab: (theta, r) redrawn until the slab
+clears the robot at home (:func:`dyngrasp.motions.layout.slab_clear_of_home`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numbers
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.motions.layout import place_obstacles
+from dyngrasp.motions.layout import place_obstacles, slab_clear_of_home
 from dyngrasp.motions.scenarios import Z_MOTION_RANGE_M, get_scenario
 from dyngrasp.motions.task import FLOOR_PAD_Z_M, Task, robot_names
 from dyngrasp.objects import get_object
@@ -37,6 +38,30 @@ def _check_int(label: str, value: object, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise DyngraspError(f"{label} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+#: Redraws of (theta, r) allowed to find a slab clear of the robot at home.
+MAX_LAYOUT_DRAWS = 100
+
+
+def _slab_probe(robot: str, scenario: str, object: str, theta_deg: float, distance: float) -> Task:
+    """A slab task with only the fields the slab's pose depends on set."""
+    return Task(
+        robot=robot,
+        scenario=scenario,
+        object=object,
+        speed_mps=0.01,
+        theta_deg=theta_deg,
+        distance_m=distance,
+        length_m=1.0,
+        direction=1,
+        z_start_m=FLOOR_PAD_Z_M,
+        z_end_m=FLOOR_PAD_Z_M,
+        object_yaw_rad=0.0,
+        obstacles=(),
+        slab=True,
+        seed=0,
+    )
 
 
 def sample_task(
@@ -60,10 +85,15 @@ def sample_task(
     sequence = np.random.SeedSequence([seed, _name_hash(robot, scenario, object), index])
     draw_seq, seed_seq = sequence.spawn(2)
     rng = np.random.default_rng(draw_seq)
-    theta_deg = float(rng.uniform(0.0, 360.0))
-    if theta_deg >= 360.0:
-        theta_deg = 0.0
-    distance = float(rng.uniform(r_lo, r_hi))
+    for _ in range(MAX_LAYOUT_DRAWS):
+        theta_deg = float(rng.uniform(0.0, 360.0)) % 360.0
+        distance = float(rng.uniform(r_lo, r_hi))
+        if not spec.slab or slab_clear_of_home(
+            _slab_probe(robot, scenario, object, theta_deg, distance)
+        ):
+            break
+    else:
+        raise DyngraspError(f"no slab layout clear of {robot}'s home in {MAX_LAYOUT_DRAWS} draws")
     direction = 1 if rng.integers(0, 2) == 1 else -1
     yaw = float(rng.uniform(0.0, 2.0 * math.pi))
     z_start = z_end = FLOOR_PAD_Z_M
