@@ -69,8 +69,9 @@ class ControllerConfig:
     grasp_margin_m: float = 0.003
     #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
     seeding: bool = True
-    #: Wall-time cap (s) of one motion plan.
-    plan_time_s: float = 0.25
+    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
+    #: binds first, so results do not depend on the machine's speed.
+    plan_time_s: float = 5.0
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 This is the planner's model of the world, not the physics simulation: it holds the robot,
 the floor, the pad and the target at their *estimated or predicted* poses, the obstacles
 and the slab, all static. A configuration is in collision when any robot link penetrates
-another body deeper than ``margin_m`` or two non-adjacent robot links touch (pairs that
+another body deeper than ``margin_m``, comes within ``STATIC_CLEARANCE_M`` of an obstacle
+or the slab, or two non-adjacent robot links touch (pairs that
 touch at the home configuration, such as a link and its mounting, are allowed, as MoveIt's
 default allowed-collision matrix does).
 
@@ -25,6 +26,9 @@ from dyngrasp.robots import RobotSpec
 
 #: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
 EDGE_STEP_RAD = 0.05
+#: Clearance (m) the robot keeps from obstacles and the slab: the arm tracks its
+#: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
+STATIC_CLEARANCE_M = 0.005
 PAD_SIZE = (0.10, 0.10, 0.02)
 
 
@@ -65,6 +69,7 @@ class PlanningScene:
         self._target_name: str | None = None
         self.checks = 0
         self.statics: list[int] = []
+        self.static_clearance_m = STATIC_CLEARANCE_M
         self._allowed: set[tuple[int, int, int]] = set()
         self._learn_allowed_pairs()
 
@@ -141,7 +146,10 @@ class PlanningScene:
             if (cp[2], cp[3], cp[4]) in self._allowed:
                 continue
             return True
-        return False
+        return any(
+            p.getClosestPoints(self.arm, body, self.static_clearance_m, physicsClientId=self.client)
+            for body in self.statics
+        )
 
     def free(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
         """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,)."""
