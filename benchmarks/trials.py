@@ -21,7 +21,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="linear")
     ap.add_argument("--object", default="cube")
     ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--method", default="simple")
+    ap.add_argument("--method", default="rm")
     ap.add_argument("--predictor", default="kf")
     ap.add_argument("--objects", default="mesh")
     ap.add_argument("--json", action="store_true")

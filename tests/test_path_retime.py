@@ -109,3 +109,15 @@ def test_reversal_stops_at_the_turning_waypoint():
     traj = retime_path(0.0, np.stack([a, b, a]), np.zeros(6), robot)
     _check_limits_and_ends(traj, np.stack([a, b, a]), np.zeros(6), robot, 0.0)
     assert traj.positions[:, 0].max() == pytest.approx(b[0], abs=1e-4)
+
+
+def test_a_path_too_short_for_a_profile_still_ends_at_its_goal_quickly():
+    from dyngrasp.planning.path_retime import retime_path
+    from dyngrasp.robots import get_robot
+
+    robot = get_robot("ur5")
+    start = robot.home.copy()
+    goal = start + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 7e-4])
+    traj = retime_path(2.0, np.stack([start, goal]), np.zeros(6), robot)
+    np.testing.assert_allclose(traj.goal, goal, atol=1e-9)
+    assert traj.duration < 0.5

@@ -7,7 +7,7 @@ from dyngrasp.motions import sample_tasks, write_tasks
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
 from dyngrasp.sim.judge import FAILURE_REASONS
 
-FAST = TrialOptions(object_kind="primitive")
+FAST = TrialOptions(method="simple", object_kind="primitive")
 
 
 def _strip(d: dict) -> dict:
@@ -36,7 +36,7 @@ def test_same_task_same_result():
 
 def test_without_prediction_the_result_is_still_a_valid_verdict():
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
-    r = run_trial(task, TrialOptions(object_kind="primitive", predictor="none"))
+    r = run_trial(task, TrialOptions(method="simple", object_kind="primitive", predictor="none"))
     assert r.success or r.failure_reason in FAILURE_REASONS
 
 
@@ -125,3 +125,11 @@ def _exit_code(argv: list[str]) -> int:
         return main(argv)
     except SystemExit as e:
         return int(e.code)
+
+
+@pytest.mark.parametrize("method", ["reach", "baseline"])
+def test_database_methods_grasp_a_moving_object(method):
+    task = sample_tasks("ur5", "linear", ["mustard_bottle"], 1, 0)[0]
+    r = run_trial(task, TrialOptions(method=method))  # the databases are of the meshes
+    assert r.success, r.failure_reason
+    assert r.method == method

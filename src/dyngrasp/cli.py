@@ -220,9 +220,9 @@ def cmd_reachability(a) -> None:
     print(a.png)
 
 
-def _names_arg(name: str, known: list[str], what: str) -> list[str]:
+def _names_arg(name: str, known: list[str], what: str, all_: tuple | None = None) -> list[str]:
     if name == "all":
-        return list(known)
+        return list(all_ or known)
     for n in name.split(","):
         if n not in known:
             raise DyngraspError(f"unknown {what} {n!r}: choose one of {', '.join(known)} or all")
@@ -232,7 +232,7 @@ def _names_arg(name: str, known: list[str], what: str) -> list[str]:
 def cmd_sweep(a) -> None:
     from dyngrasp.bench.runner import build_grid, run_sweep
     from dyngrasp.motions import scenario_names
-    from dyngrasp.pipeline.methods import METHODS
+    from dyngrasp.pipeline.methods import METHODS, TABLE1_METHODS
 
     _check_writable(a.db)
     objects = (
@@ -243,7 +243,7 @@ def cmd_sweep(a) -> None:
     grid = build_grid(
         _robots_arg(a.robot),
         _names_arg(a.scenario, scenario_names(), "scenario"),
-        _names_arg(a.method, list(METHODS), "method"),
+        _names_arg(a.method, list(METHODS), "method", TABLE1_METHODS),
         objects,
         a.trials,
         options={
@@ -319,7 +319,9 @@ def _check_writable(path: str) -> None:
 
 # ---------------------------------------------------------------------------- parser
 def _add_trial_options(s: argparse.ArgumentParser) -> None:
-    s.add_argument("--method", default="simple")
+    s.add_argument(
+        "--method", default="rm", help="rm, reach, motion, baseline, noseed, nopred, simple"
+    )
     s.add_argument("--predictor", default="kf", help="kf, kf-cv, kf-ca, cv, none, oracle")
     s.add_argument("--clock", default="budget", choices=["budget", "measured"])
     s.add_argument("--clock-scale", type=_positive_float, default=1.0)

@@ -115,9 +115,10 @@ def joint_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class DynamicGraspController:
     """Algorithm 1 for one target object.
 
-    ``grasps`` are in the object frame; ``filter_grasps(grasps, object_pose, rng)`` returns
-    indices of the grasps to try this cycle (all by default); ``rank_charged`` says
-    whether filtering is a ranking that the clock charges.
+    ``grasps`` are in the object frame; ``filter_grasps(grasps, object_pose, velocity, rng)``
+    returns indices of the grasps to try this cycle (all by default), given the predicted
+    pose and the *estimated* velocity (m/s, world); ``rank_charged`` says whether filtering
+    is a ranking that the clock charges.
     """
 
     def __init__(
@@ -142,7 +143,7 @@ class DynamicGraspController:
         self.object_bottom_z = object_bottom_z
         self.cfg = config or ControllerConfig()
         self.clock = clock or ComputeClock()
-        self.filter_grasps = filter_grasps or (lambda g, pose, rng: np.arange(len(g)))
+        self.filter_grasps = filter_grasps or (lambda g, pose, vel, rng: np.arange(len(g)))
         self.rank_charged = rank_charged
         self.rng = np.random.default_rng(seed)
         self.stats = ControllerStats()
@@ -205,7 +206,8 @@ class DynamicGraspController:
         predicted = self.predictor.predict(horizon)
         obj = predicted.matrix()
         t_rank = time.perf_counter()
-        idx = np.asarray(self.filter_grasps(self.grasps, predicted, self.rng))
+        velocity = self.predictor.velocity()
+        idx = np.asarray(self.filter_grasps(self.grasps, predicted, velocity, self.rng))
         if self.rank_charged:
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = self._pick_grasp(arm.q, obj, idx, predicted)

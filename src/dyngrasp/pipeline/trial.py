@@ -28,7 +28,7 @@ from dyngrasp.motions import Task, slab_pose
 from dyngrasp.objects.models import object_model
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
-from dyngrasp.pipeline.methods import Method, get_method, make_grasps
+from dyngrasp.pipeline.methods import GraspFilter, Method, get_method, make_grasps
 from dyngrasp.planning.scene import PlanningScene
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import make_predictor
@@ -43,7 +43,7 @@ MONITOR_EVERY_STEPS = 8
 class TrialOptions:
     """How to run a trial (not what the trial is: that is the task)."""
 
-    method: str = "simple"
+    method: str = "rm"
     predictor: str = "kf"
     clock: str = "budget"
     clock_scale: float = 1.0
@@ -152,9 +152,9 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         scene,
         task.object,
         world.target_model.bottom_z,
-        config=ControllerConfig(),
+        config=ControllerConfig(seeding=method.seeding),
         clock=ComputeClock(opts.clock, opts.clock_scale),
-        filter_grasps=method.filter,
+        filter_grasps=GraspFilter(method, robot, task.object),
         rank_charged=method.rank_charged,
         seed=task.seed,
     )

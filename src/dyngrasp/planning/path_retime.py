@@ -260,6 +260,10 @@ def _ruckig_blend(q0, v0, q1, v1, vmax, amax):
     return traj if result in (Result.Working, Result.Finished) else None
 
 
+#: Paths shorter than this (rad) are timed by Ruckig directly, not by the path profile.
+MIN_PROFILE_PATH_RAD = 1e-3
+
+
 def retime_path(
     t0: float,
     path: np.ndarray,
@@ -285,9 +289,10 @@ def retime_path(
     v0 = np.clip(np.asarray(v0, float), -vlim, vlim)
     moving = bool(np.any(np.abs(v0) > 1e-12))
     geom = BlendedPath(path, deviation_rad)
-    if geom.length <= 1e-9:
-        if not moving:
-            return JointTrajectory.hold(path[-1], t0)
+    if geom.length <= 1e-9 and not moving:
+        return JointTrajectory.hold(path[-1], t0)
+    if geom.length <= MIN_PROFILE_PATH_RAD:
+        # Too short to resolve a speed profile along: Ruckig goes straight to the end.
         return _fallback(t0, q0, v0, path[-1], vlim, alim, dt)
     vmax, amax = LIMIT_FRACTION * vlim, LIMIT_FRACTION * alim
     prof = _Profile(geom, vmax, amax)
