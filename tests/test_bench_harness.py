@@ -108,3 +108,11 @@ def test_ray_backend_runs_a_sweep(tmp_path):
     grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
     s = run_sweep(grid, str(db), backend="ray", quiet=True)
     assert s["ran"] == 2 and s["rows"] == 2
+
+
+def test_rerun_failures_runs_crashed_trials_again(tmp_path):
+    db = tmp_path / "r.sqlite"
+    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
+    run_sweep(grid, str(db), workers=1, quiet=True)
+    again = run_sweep(grid, str(db), workers=1, quiet=True, rerun_failures=True)
+    assert again["ran"] == 1 and again["rows"] == 1

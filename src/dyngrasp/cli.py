@@ -424,6 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--address", help="a Ray cluster address (default: a local instance)")
     k.add_argument("--task-file")
     k.add_argument("--wall-limit-s", type=_positive_float, default=600.0)
+    k.add_argument(
+        "--rerun-failures",
+        action="store_true",
+        help="run again the trials recorded as crashed or wall_limit",
+    )
     k.add_argument("--predictor", default="kf")
     k.add_argument("--clock", default="budget", choices=["budget", "measured"])
     k.add_argument("--clock-scale", type=_positive_float, default=1.0)

@@ -258,12 +258,16 @@ def run_sweep(
     address: str | None = None,
     wall_limit_s: float = DEFAULT_WALL_LIMIT_S,
     quiet: bool = False,
+    rerun_failures: bool = False,
 ) -> dict:
-    """Run the unfinished trials of ``grid`` into the store ``db``; returns sweep stats."""
+    """Run the unfinished trials of ``grid`` into the store ``db``; returns sweep stats.
+    ``rerun_failures``: first forget this grid's ``crashed`` / ``wall_limit`` rows."""
     if backend not in ("local", "ray"):
         raise DyngraspError(f"unknown backend {backend!r}: choose local or ray")
     store = ResultStore(db)
     try:
+        if rerun_failures:
+            store.forget_sweep_failures(s.tid for s in grid)
         done = store.finished_ids()
         todo = [s for s in grid if s.tid not in done]
         stats = SweepStats(total=len(grid), skipped=len(grid) - len(todo))

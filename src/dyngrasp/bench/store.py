@@ -83,6 +83,17 @@ class ResultStore:
         self.db.commit()
         return cur.rowcount == 1
 
+    def forget_sweep_failures(self, tids: Iterable[str]) -> int:
+        """Delete the rows of ``tids`` that ended as ``crashed`` or ``wall_limit`` (to run
+        them again after a fix); returns how many."""
+        tids = list(tids)
+        cur = self.db.executemany(
+            "DELETE FROM trials WHERE trial_id = ? AND failure_reason IN ('crashed', 'wall_limit')",
+            [(t,) for t in tids],
+        )
+        self.db.commit()
+        return cur.rowcount
+
     def results(self) -> list[dict]:
         return [json.loads(r[0]) for r in self.db.execute("SELECT result FROM trials")]
 

@@ -262,6 +262,13 @@ def _ruckig_blend(q0, v0, q1, v1, vmax, amax):
 
 #: Paths shorter than this (rad) are timed by Ruckig directly, not by the path profile.
 MIN_PROFILE_PATH_RAD = 1e-3
+#: A profile longer than this (s) is degenerate (a speed bound of zero inside the path):
+#: such a path is timed by Ruckig straight to its end instead (and checked by the caller).
+MAX_PROFILE_S = 60.0
+
+
+class _DegenerateProfile(Exception):
+    pass
 
 
 def retime_path(
@@ -282,6 +289,27 @@ def retime_path(
     samples at most ``EDGE_STEP_RAD`` apart): the fastest collision-free blend is taken,
     the last resort being to stop and come back to ``path[0]``; if none is free the
     fastest is returned (check it with :func:`trajectory_free`)."""
+    try:
+        return _retime_along_path(t0, path, v0, robot, deviation_rad, dt, scene, ignore_target)
+    except _DegenerateProfile:
+        vlim = np.asarray(robot.max_velocity, float)
+        alim = np.asarray(robot.max_acceleration, float)
+        path = np.asarray(path, float)
+        v0 = np.clip(np.asarray(v0, float), -vlim, vlim)
+        return _fallback(t0, path[0], v0, path[-1], vlim, alim, dt)
+
+
+def _retime_along_path(
+    t0: float,
+    path: np.ndarray,
+    v0: np.ndarray,
+    robot: RobotSpec,
+    deviation_rad: float = BLEND_DEVIATION_RAD,
+    dt: float = EXECUTION_DT,
+    scene: PlanningScene | None = None,
+    ignore_target: bool = False,
+) -> JointTrajectory:
+    """:func:`retime_path` by the time-optimal profile along the blended path."""
     path = np.asarray(path, float)
     vlim = np.asarray(robot.max_velocity, float)
     alim = np.asarray(robot.max_acceleration, float)
@@ -395,6 +423,8 @@ def _sample(t0, geom, prof, b, x_b, blend, v0, dt) -> JointTrajectory:
     x, times = prof.forward(b, x_b)
     t_blend = 0.0 if blend is None else blend.duration
     total = t_blend + times[-1]
+    if not np.isfinite(total) or total > MAX_PROFILE_S:
+        raise _DegenerateProfile
     n = int(np.ceil(total / dt - 1e-9)) + 1
     t = np.minimum(np.arange(n) * dt, total)
     dof = len(v0)
