@@ -262,6 +262,7 @@ def cmd_sweep(a) -> None:
         address=a.address,
         wall_limit_s=a.wall_limit_s,
         quiet=a.json,
+        rerun_failures=a.rerun_failures,
     )
     text = (
         f"{stats['ran']} trials run, {stats['skipped']} already done, {stats['rows']} rows in "
