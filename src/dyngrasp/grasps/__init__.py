@@ -1,5 +1,40 @@
-"""Grasps of an object for a gripper: the set type, pre-grasps, a geometric set."""
+"""Grasps of an object for a gripper: the set type, pre-grasps, a geometric set, and the
+grasp databases (sampling, floating-gripper evaluation, storage, build, show)."""
 
 from dyngrasp.grasps.types import GraspSet, backoff, frame_from_axes
 
-__all__ = ["GraspSet", "backoff", "frame_from_axes"]
+__all__ = [
+    "FloatingGripper",
+    "GraspDatabase",
+    "GraspSet",
+    "backoff",
+    "build_grasps",
+    "frame_from_axes",
+    "grasps_show",
+    "load_grasp_database",
+    "read_grasp_database",
+    "sample_candidates",
+    "validate",
+    "validate_database",
+]
+
+_LAZY = {
+    "FloatingGripper": "dyngrasp.grasps.floating",
+    "GraspDatabase": "dyngrasp.grasps.database",
+    "load_grasp_database": "dyngrasp.grasps.database",
+    "read_grasp_database": "dyngrasp.grasps.database",
+    "build_grasps": "dyngrasp.grasps.build",
+    "grasps_show": "dyngrasp.grasps.show",
+    "sample_candidates": "dyngrasp.grasps.sampling",
+    "validate": "dyngrasp.grasps.evaluate",
+    "validate_database": "dyngrasp.grasps.evaluate",
+}
+
+
+def __getattr__(name: str):
+    """The database API, imported on first use (it pulls in PyBullet and the world)."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'dyngrasp.grasps' has no attribute {name!r}")
