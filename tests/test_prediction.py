@@ -154,7 +154,7 @@ def test_oracle_needs_fn():
 
 def test_unknown_name_lists_choices():
     with pytest.raises(DyngraspError) as info:
-        make_predictor("lstm")
+        make_predictor("rnn")
     assert isinstance(info.value, ValueError)
     for name in PREDICTOR_NAMES:
         assert name in str(info.value)

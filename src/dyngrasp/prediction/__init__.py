@@ -14,6 +14,7 @@ from dyngrasp.prediction.factory import (
 )
 from dyngrasp.prediction.kalman import DEFAULTS as KALMAN_DEFAULTS
 from dyngrasp.prediction.kalman import KalmanPredictor
+from dyngrasp.prediction.lstm import LSTMPredictor
 from dyngrasp.prediction.simple import (
     ConstantVelocityPredictor,
     LastPosePredictor,
@@ -25,6 +26,7 @@ __all__ = [
     "PREDICTOR_NAMES",
     "ConstantVelocityPredictor",
     "KalmanPredictor",
+    "LSTMPredictor",
     "LastPosePredictor",
     "OraclePredictor",
     "Predictor",

@@ -7,6 +7,7 @@ from typing import Any
 from dyngrasp.errors import DyngraspError
 from dyngrasp.prediction.base import Predictor
 from dyngrasp.prediction.kalman import KalmanPredictor
+from dyngrasp.prediction.lstm import LSTMPredictor
 from dyngrasp.prediction.simple import (
     ConstantVelocityPredictor,
     LastPosePredictor,
@@ -15,7 +16,7 @@ from dyngrasp.prediction.simple import (
 
 __all__ = ["PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
 
-PREDICTOR_NAMES = ("kf", "kf-cv", "kf-ca", "cv", "none", "oracle")
+PREDICTOR_NAMES = ("kf", "kf-cv", "kf-ca", "cv", "lstm", "none", "oracle")
 """Names accepted by :func:`make_predictor`."""
 
 KF_DEFAULT_MODEL = "ca"
@@ -41,6 +42,7 @@ def make_predictor(name: str, **kw: Any) -> Predictor:
     * ``'kf'``: the default Kalman filter, model :data:`KF_DEFAULT_MODEL`;
     * ``'kf-cv'`` / ``'kf-ca'``: :class:`KalmanPredictor` with model cv / ca;
     * ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
+    * ``'lstm'``: :class:`LSTMPredictor` (the paper's network, shipped weights);
     * ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);
     * ``'oracle'``: :class:`OraclePredictor`, requires ``fn=`` (time -> true Pose).
 
@@ -55,6 +57,8 @@ def make_predictor(name: str, **kw: Any) -> Predictor:
         return KalmanPredictor(model="ca", **kw)
     if key == "cv":
         return ConstantVelocityPredictor(**kw)
+    if key == "lstm":
+        return LSTMPredictor(**kw)
     if key == "none":
         return LastPosePredictor(**kw)
     if key == "oracle":
