@@ -133,3 +133,10 @@ def test_database_methods_grasp_a_moving_object(method):
     r = run_trial(task, TrialOptions(method=method))  # the databases are of the meshes
     assert r.success, r.failure_reason
     assert r.method == method
+
+
+def test_lstm_predictor_drives_a_trial():
+    task = sample_tasks("ur5", "circular", ["cube"], 1, 0)[0]
+    r = run_trial(task, TrialOptions(method="simple", object_kind="primitive", predictor="lstm"))
+    assert r.success or r.failure_reason in FAILURE_REASONS
+    assert r.num_replans > 0

@@ -144,7 +144,7 @@ def _planning_scene(task: Task, robot, object_kind: str) -> PlanningScene:
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
     grasps = make_grasps(method, task.object, robot, opts.object_kind)
     name = method.predictor or opts.predictor
-    predictor = make_predictor(name, **({"fn": _oracle(world)} if name == "oracle" else {}))
+    predictor = make_predictor(name, **_predictor_options(name, world))
     return DynamicGraspController(
         robot,
         grasps,
@@ -158,6 +158,22 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         rank_charged=method.rank_charged,
         seed=task.seed,
     )
+
+
+#: Observation noise (m) the filters assume for the simulator's exact poses: a small floor
+#: keeps the Kalman gain finite (the prediction benchmark measured it best at 0.5 mm).
+EXACT_POSE_SIGMA_M = 0.0005
+
+
+def _predictor_options(name: str, world: World) -> dict:
+    """Constructor options of predictor ``name`` for noise-free pose observations."""
+    if name == "oracle":
+        return {"fn": _oracle(world)}
+    if name in ("kf", "kf-cv", "kf-ca"):
+        return {"sigma": EXACT_POSE_SIGMA_M}
+    if name == "lstm":
+        return {"noise_m": 0.0}
+    return {}
 
 
 def _oracle(world: World):
