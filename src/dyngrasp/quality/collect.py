@@ -1,0 +1,522 @@
+"""Grasp attempts on a moving object: the training data of the motion-aware model.
+
+The scene is :class:`dyngrasp.grasps.floating.FloatingGripper`'s (the world's floor, pad,
+object model, finger geometry, friction, force and speed, 1/240 s steps, 150 solver
+iterations, cone friction) with the pad made a moving conveyor as in
+:mod:`dyngrasp.sim.world`: a 0.1 kg pad, not touching the floor, dragged by a fixed
+constraint along a straight line at constant velocity, the object riding on it by
+friction.
+
+Why errors are modelled: a hand that tracks the object exactly sees the object at rest
+in its own moving frame, and the physics is the same as for a static grasp (the floor,
+the only body not moving with the object, does not touch the pad). Measured: 20 of 20
+attempts on mustard_bottle and 30 of 30 on each of power_drill, bleach_cleanser and
+cube (ur5 and mico) succeeded at speeds up to 5 cm/s without errors, so labels without
+errors carry no information about the motion. Success depends on the motion through
+the run-time's errors: the hand's estimate of where the object is along its path (a
+velocity error times the 1 s prediction horizon, the arm lagging its trajectory) is off
+by an amount that grows with the speed and lies along the direction of motion, and the
+pose estimate has an error of its own. The attempt models both, with the hand still
+following the true velocity:
+
+* ``lag_s``: the believed position is displaced along the motion by ``-v * tau``,
+  ``tau`` uniform in +-``lag_s`` (s): at 5 cm/s and ``lag_s`` = 1 s up to 5 cm behind
+  or ahead of the object;
+* ``noise_xy_m``, ``noise_yaw_rad``: a pose error uniform in +-1 cm and +-20 degrees
+  (the grasp database's robustness noise).
+
+One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
+
+1. the object rests at the pad's centre with no yaw; pad and object start with the
+   attempt's planar velocity (speed uniform in [``speed_min_mps``, ``speed_max_mps``],
+   direction uniform in [0, 2 pi) in the world) and ride for ``settle_s``;
+2. the hand's *belief* of the object pose is the actual pose then, displaced by the
+   errors above; the belief moves on with the true velocity (the data generator knows
+   it; the run-time controller predicts it);
+3. the open hand starts at the pre-grasp in the believed moving frame and moves at
+   constant speed to the grasp in ``approach_s``, keeping its orientation, following the
+   object's motion (the controller's final approach advances the same way);
+4. it closes while following for the controller's closing time
+   (:meth:`DynamicGraspController.closing_time_s`: the finger travel onto the grasp's
+   width at the finger speed plus 0.1 s, at least ``close_min_s``);
+5. it lifts ``lift_m`` straight up in ``lift_s`` (cosine speed profile) and stops moving
+   sideways (as the controller's lift), then holds ``hold_s``;
+6. success: the object's lowest point is at least ``dyngrasp.sim.judge.LIFT_MIN_M``
+   above the pad's top face and both fingers touch it.
+
+``speed_error`` and ``heading_error_rad`` (0 by default) make the hand follow a wrong
+velocity instead (speed times ``1 +- speed_error``, heading ``+- heading_error_rad``).
+
+An attempt stops early once it has failed: a finger not touching the object after the
+close, or the object not lifted after the lift. The features' direction is the motion's
+direction in the *believed* object frame, as at run time (the velocity estimate in the
+estimated frame).
+
+Attempt ``k`` uses grasp ``k mod N`` of the database (attempts spread uniformly over the
+grasps) and draws its speed, direction and noise from
+``numpy.random.default_rng([seed, k])``, so it is reproducible on its own and a larger
+collection with the same parameters reuses a smaller one's attempts. Chunks of
+``chunk`` attempts are saved atomically under ``cache_dir('quality')`` in a directory
+named by a hash of the parameters and the database's contents, so an interrupted
+collection resumes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dyngrasp.bullet import pybullet as p
+from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
+from dyngrasp.grasps.floating import FloatingGripper
+from dyngrasp.grasps.types import GraspSet
+from dyngrasp.objects.models import ObjectModel
+from dyngrasp.paths import cache_dir
+from dyngrasp.robots import RobotSpec, get_robot
+from dyngrasp.sim.judge import LIFT_MIN_M
+from dyngrasp.sim.world import PAD_FRICTION, PAD_MASS, PAD_MAX_FORCE, PAD_SIZE, TIME_STEP
+
+COLLECT_VERSION = 1
+#: Outcome codes of an attempt.
+OUTCOMES = ("success", "no_contact", "not_lifted", "dropped")
+HAND_MAX_FORCE_N = 500.0
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """The parameters of a collection (times s, distances m, speeds m/s, angles rad)."""
+
+    n_attempts: int = 10_000
+    seed: int = 0
+    speed_min_mps: float = 0.005
+    speed_max_mps: float = 0.05
+    settle_s: float = 0.1
+    approach_s: float = 1.0
+    close_min_s: float = 0.1
+    close_extra_s: float = 0.1
+    lift_m: float = 0.1
+    lift_s: float = 1.0
+    hold_s: float = 0.25
+    noise_xy_m: float = 0.01
+    noise_yaw_rad: float = float(np.deg2rad(20.0))
+    lag_s: float = 1.0
+    speed_error: float = 0.0
+    heading_error_rad: float = 0.0
+    chunk: int = 50
+
+    def key(self, database_digest: str) -> str:
+        """A hash of everything that decides an attempt's outcome (not its count)."""
+        d = asdict(self)
+        d.pop("n_attempts")
+        d["version"] = COLLECT_VERSION
+        d["database"] = database_digest
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def database_digest(grasps: GraspSet) -> str:
+    """A hash of a grasp set's poses and widths (what attempts depend on)."""
+    h = hashlib.sha256()
+    for a in (grasps.grasps, grasps.pregrasps, grasps.width_m):
+        h.update(np.ascontiguousarray(a, np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class AttemptParams:
+    """Attempt ``index``: grasp ``grasp`` of the database, ``speed_mps``, world direction
+    ``direction_world_rad``, belief noise ``dx_m, dy_m, dyaw_rad``."""
+
+    index: int
+    grasp: int
+    speed_mps: float
+    direction_world_rad: float
+    dx_m: float
+    dy_m: float
+    dyaw_rad: float
+    lag_s: float = 0.0
+    speed_factor: float = 1.0
+    heading_offset_rad: float = 0.0
+
+    @property
+    def direction_obj_rad(self) -> float:
+        """The direction (rad, [0, 2 pi)) in the believed object frame (its yaw is the
+        noise ``dyaw`` since the object rests with no yaw)."""
+        return float(np.mod(self.direction_world_rad - self.dyaw_rad, 2.0 * np.pi))
+
+
+def attempt_params(cfg: CollectConfig, index: int, n_grasps: int) -> AttemptParams:
+    """The parameters of attempt ``index`` (reproducible from ``cfg.seed`` and ``index``)."""
+    rng = np.random.default_rng([int(cfg.seed), int(index)])
+    speed = rng.uniform(cfg.speed_min_mps, cfg.speed_max_mps)
+    direction = rng.uniform(0.0, 2.0 * np.pi)
+    dx, dy = rng.uniform(-1.0, 1.0, 2) * cfg.noise_xy_m
+    dyaw = rng.uniform(-1.0, 1.0) * cfg.noise_yaw_rad
+    lag = rng.uniform(-1.0, 1.0) * cfg.lag_s
+    factor = 1.0 + rng.uniform(-1.0, 1.0) * cfg.speed_error
+    heading = rng.uniform(-1.0, 1.0) * cfg.heading_error_rad
+    return AttemptParams(
+        int(index),
+        int(index % n_grasps),
+        float(speed),
+        float(direction),
+        float(dx),
+        float(dy),
+        float(dyaw),
+        float(lag),
+        float(factor),
+        float(heading),
+    )
+
+
+@dataclass(frozen=True)
+class AttemptResult:
+    """``success``; ``outcome`` an index into :data:`OUTCOMES`; ``steps`` simulated."""
+
+    success: bool
+    outcome: int
+    steps: int
+
+
+def _pose(t: np.ndarray) -> tuple[list[float], list[float]]:
+    return t[:3, 3].tolist(), matrix_to_quat(t[:3, :3]).tolist()
+
+
+class MovingPadGripper(FloatingGripper):
+    """:class:`FloatingGripper` with the pad turned into the world's moving conveyor pad
+    (0.1 kg, dragged by a fixed constraint, no floor contact). Reused across attempts."""
+
+    def __init__(self, robot: RobotSpec, object_name: str, model: ObjectModel | None = None):
+        super().__init__(robot, object_name, model)
+        c = self.client
+        p.removeBody(self.pad, physicsClientId=c)
+        half = [s / 2 for s in PAD_SIZE]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        self.pad = p.createMultiBody(PAD_MASS, col, -1, [0, 0, half[2]], physicsClientId=c)
+        p.changeDynamics(self.pad, -1, lateralFriction=PAD_FRICTION, physicsClientId=c)
+        p.setCollisionFilterPair(self.pad, self.floor, -1, -1, 0, physicsClientId=c)
+        self.pad_constraint = p.createConstraint(
+            self.pad, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, half[2]],
+            physicsClientId=c,
+        )  # fmt: skip
+        self.pad_centre_z = half[2]
+
+    # ------------------------------------------------------------------ helpers
+    def _pad_to(self, xy: np.ndarray) -> None:
+        p.changeConstraint(
+            self.pad_constraint,
+            [float(xy[0]), float(xy[1]), self.pad_centre_z],
+            maxForce=PAD_MAX_FORCE,
+            physicsClientId=self.client,
+        )
+
+    def _fingers(self, target: np.ndarray) -> None:
+        for j, ti in zip(self.finger_idx, target, strict=True):
+            p.setJointMotorControl2(
+                self.hand,
+                j,
+                p.POSITION_CONTROL,
+                targetPosition=float(ti),
+                force=self.robot.gripper_force_n,
+                maxVelocity=self.robot.finger_speed_mps,
+                physicsClientId=self.client,
+            )
+
+    def _touching(self) -> bool:
+        c = self.client
+        return all(
+            len(p.getContactPoints(self.hand, self.object, j, -1, physicsClientId=c)) > 0
+            for j in self.finger_idx
+        )
+
+    def _lowest_z(self) -> float:
+        return float(p.getAABB(self.object, -1, physicsClientId=self.client)[0][2])
+
+    def closing_time_s(self, width_m: float, cfg: CollectConfig) -> float:
+        """The controller's closing time (s) onto an object ``width_m`` (m) wide."""
+        travel = max(0.0, (self.robot.stroke_m - float(width_m)) / 2)
+        return max(cfg.close_min_s, travel / self.robot.finger_speed_mps + cfg.close_extra_s)
+
+    # ------------------------------------------------------------------ attempt
+    def attempt(
+        self,
+        grasp: np.ndarray,
+        pregrasp: np.ndarray,
+        width_m: float,
+        a: AttemptParams,
+        cfg: CollectConfig,
+    ) -> AttemptResult:
+        """One attempt of ``grasp``/``pregrasp`` (4x4 TCP poses in the object frame) with
+        the motion and noise of ``a``; see the module docstring."""
+        c = self.client
+        start_steps = self.steps
+        vel = a.speed_mps * np.array([np.cos(a.direction_world_rad), np.sin(a.direction_world_rad)])
+        vel3 = [float(vel[0]), float(vel[1]), 0.0]
+        # Pad and object at rest relative to each other, already moving.
+        p.resetBasePositionAndOrientation(
+            self.pad, [0, 0, self.pad_centre_z], [0, 0, 0, 1], physicsClientId=c
+        )
+        p.resetBaseVelocity(self.pad, vel3, [0, 0, 0], physicsClientId=c)
+        p.resetBasePositionAndOrientation(
+            self.object, [0, 0, self.rest_z], [0, 0, 0, 1], physicsClientId=c
+        )
+        p.resetBaseVelocity(self.object, vel3, [0, 0, 0], physicsClientId=c)
+        # The hand waits far away while the object settles.
+        self.place_hand(make_transform(np.eye(3), np.array([0.0, 0.0, 2.0])))
+        t = 0.0
+
+        def step() -> None:
+            nonlocal t
+            t += TIME_STEP
+            self._pad_to(vel * t)
+            p.stepSimulation(physicsClientId=c)
+            self.steps += 1
+
+        for _ in range(max(1, int(round(cfg.settle_s / TIME_STEP)))):
+            step()
+        pos, quat = p.getBasePositionAndOrientation(self.object, physicsClientId=c)
+        actual = make_transform(quat_to_matrix(np.asarray(quat, float)), np.asarray(pos, float))
+        lag = -vel * a.lag_s
+        shift = np.array([a.dx_m + lag[0], a.dy_m + lag[1], 0.0])
+        belief = make_transform(np.eye(3), shift) @ actual
+        belief = belief @ make_transform(rotation_z(a.dyaw_rad), np.zeros(3))
+        t0 = t
+        g_w = belief @ np.asarray(grasp, float)
+        pg_w = belief @ np.asarray(pregrasp, float)
+        base_rot = g_w[:3, :3] @ self.base_in_tcp[:3, :3]
+        base_quat = matrix_to_quat(base_rot).tolist()
+        base_offset = g_w[:3, :3] @ self.base_in_tcp[:3, 3]
+
+        def drive(tcp_pos: np.ndarray) -> None:
+            p.changeConstraint(
+                self.constraint,
+                jointChildPivot=(tcp_pos + base_offset).tolist(),
+                jointChildFrameOrientation=base_quat,
+                maxForce=HAND_MAX_FORCE_N,
+                physicsClientId=c,
+            )
+            step()
+
+        heading = a.direction_world_rad + a.heading_offset_rad
+        vel_belief = a.speed_factor * a.speed_mps * np.array([np.cos(heading), np.sin(heading)])
+
+        def moving(position: np.ndarray) -> np.ndarray:
+            """A belief-frame point, carried by the believed motion to the next step."""
+            shift = vel_belief * (t + TIME_STEP - t0)
+            return position + np.array([shift[0], shift[1], 0.0])
+
+        pre = pg_w.copy()
+        pre[:3, 3] = moving(pg_w[:3, 3]) - np.append(vel_belief * TIME_STEP, 0.0)
+        self.place_hand(pre)
+        vb3 = [float(vel_belief[0]), float(vel_belief[1]), 0.0]
+        p.resetBaseVelocity(self.hand, vb3, [0, 0, 0], physicsClientId=c)
+        n_app = max(1, int(round(cfg.approach_s / TIME_STEP)))
+        for k in range(1, n_app + 1):
+            s = k / n_app
+            drive(moving((1.0 - s) * pg_w[:3, 3] + s * g_w[:3, 3]))
+
+        self._fingers(self.robot.gripper_closed)
+        n_close = max(1, int(round(self.closing_time_s(width_m, cfg) / TIME_STEP)))
+        for _ in range(n_close):
+            drive(moving(g_w[:3, 3]))
+        if not self._touching():
+            return AttemptResult(False, 1, self.steps - start_steps)
+
+        top = moving(g_w[:3, 3]) - np.append(vel_belief * TIME_STEP, 0.0)
+        n_lift = max(1, int(round(cfg.lift_s / TIME_STEP)))
+        for k in range(1, n_lift + 1):
+            up = 0.5 * (1.0 - np.cos(np.pi * k / n_lift)) * cfg.lift_m
+            drive(top + np.array([0.0, 0.0, up]))
+        pad_top = float(p.getBasePositionAndOrientation(self.pad, physicsClientId=c)[0][2])
+        pad_top += PAD_SIZE[2] / 2
+        if self._lowest_z() < pad_top + LIFT_MIN_M:
+            return AttemptResult(False, 2, self.steps - start_steps)
+        top = top + np.array([0.0, 0.0, cfg.lift_m])
+        for _ in range(max(1, int(round(cfg.hold_s / TIME_STEP)))):
+            drive(top)
+        held = self._lowest_z() >= pad_top + LIFT_MIN_M and self._touching()
+        return AttemptResult(bool(held), 0 if held else 3, self.steps - start_steps)
+
+
+# ---------------------------------------------------------------------- collection
+CHUNK_ARRAYS = (
+    "index",
+    "grasp",
+    "speed_mps",
+    "direction_world_rad",
+    "direction_obj_rad",
+    "dx_m",
+    "dy_m",
+    "dyaw_rad",
+    "success",
+    "outcome",
+    "steps",
+    "seconds",
+)
+
+
+def _run_chunk(
+    gripper: MovingPadGripper, grasps: GraspSet, cfg: CollectConfig, indices: range
+) -> dict[str, np.ndarray]:
+    rows: dict[str, list] = {k: [] for k in CHUNK_ARRAYS}
+    for i in indices:
+        a = attempt_params(cfg, i, len(grasps))
+        t = time.perf_counter()
+        r = gripper.attempt(
+            grasps.grasps[a.grasp], grasps.pregrasps[a.grasp], grasps.width_m[a.grasp], a, cfg
+        )
+        values = {
+            "index": a.index,
+            "grasp": a.grasp,
+            "speed_mps": a.speed_mps,
+            "direction_world_rad": a.direction_world_rad,
+            "direction_obj_rad": a.direction_obj_rad,
+            "dx_m": a.dx_m,
+            "dy_m": a.dy_m,
+            "dyaw_rad": a.dyaw_rad,
+            "success": r.success,
+            "outcome": r.outcome,
+            "steps": r.steps,
+            "seconds": time.perf_counter() - t,
+        }
+        for k in CHUNK_ARRAYS:
+            rows[k].append(values[k])
+    dtypes = {"index": np.int64, "grasp": np.int64, "success": bool, "outcome": np.int8}
+    dtypes["steps"] = np.int64
+    return {k: np.asarray(v, dtypes.get(k, np.float64)) for k, v in rows.items()}
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(robot: str, object_name: str, grasps: GraspSet, cfg: CollectConfig) -> None:
+    _WORKER["gripper"] = MovingPadGripper(get_robot(robot), object_name)
+    _WORKER["grasps"] = grasps
+    _WORKER["cfg"] = cfg
+
+
+def _worker_chunk(start: int, stop: int) -> tuple[int, dict[str, np.ndarray]]:
+    w = _WORKER
+    return start, _run_chunk(w["gripper"], w["grasps"], w["cfg"], range(start, stop))
+
+
+def _save_chunk(path: Path, data: dict[str, np.ndarray]) -> None:
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(tmp, **data)
+    os.replace(tmp, path)
+
+
+def _load_chunk(path: Path) -> dict[str, np.ndarray] | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: np.array(z[k]) for k in CHUNK_ARRAYS}
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def collection_dir(robot: str, object_name: str, cfg: CollectConfig, grasps: GraspSet) -> Path:
+    """The checkpoint directory of a collection under ``cache_dir('quality')``."""
+    return cache_dir("quality", f"{robot}_{object_name}_{cfg.key(database_digest(grasps))}")
+
+
+def collect(
+    robot: str | RobotSpec,
+    object_name: str,
+    grasps: GraspSet,
+    cfg: CollectConfig,
+    workers: int = 1,
+    progress: bool = True,
+    log: Callable[[str], None] | None = None,
+    folder: str | Path | None = None,
+) -> dict[str, np.ndarray]:
+    """Run (or resume) ``cfg.n_attempts`` attempts over ``grasps``; returns the arrays of
+    :data:`CHUNK_ARRAYS` (one entry per attempt, in attempt order). ``seconds`` is each
+    attempt's wall time (s) when it ran (a resumed chunk keeps its own). Checkpoints go
+    to ``folder`` (default: :func:`collection_dir`)."""
+    spec = get_robot(robot) if isinstance(robot, str) else robot
+    if len(grasps) == 0:
+        raise ValueError(f"no grasps of {object_name} for {spec.name}")
+    if folder is None:
+        folder = collection_dir(spec.name, object_name, cfg, grasps)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    starts = list(range(0, cfg.n_attempts, cfg.chunk))
+    chunks: dict[int, dict[str, np.ndarray]] = {}
+    todo = []
+    for s in starts:
+        stop = min(s + cfg.chunk, cfg.n_attempts)
+        path = folder / f"chunk_{s:07d}_{stop:07d}.npz"
+        data = _load_chunk(path) if path.exists() else None
+        if data is None:
+            # A chunk of a collection with a larger count covers this one's prefix.
+            for other in sorted(folder.glob(f"chunk_{s:07d}_*.npz")):
+                data = _load_chunk(other)
+                if data is not None and len(data["index"]) >= stop - s:
+                    data = {k: v[: stop - s] for k, v in data.items()}
+                    break
+                data = None
+        if data is not None:
+            chunks[s] = data
+        else:
+            todo.append((s, stop))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=cfg.n_attempts,
+            initial=cfg.n_attempts - sum(b - a for a, b in todo),
+            desc=f"{spec.name}/{object_name} motion attempts",
+            unit="attempt",
+        )
+
+    def done(start: int, stop: int, data: dict[str, np.ndarray]) -> None:
+        _save_chunk(folder / f"chunk_{start:07d}_{stop:07d}.npz", data)
+        chunks[start] = data
+        if bar is not None:
+            bar.update(stop - start)
+        if log is not None:
+            log(f"attempts {start}-{stop}: {int(data['success'].sum())} successes")
+
+    try:
+        if workers <= 1 or len(todo) <= 1:
+            if todo:
+                gripper = MovingPadGripper(spec, object_name)
+                try:
+                    for start, stop in todo:
+                        done(start, stop, _run_chunk(gripper, grasps, cfg, range(start, stop)))
+                finally:
+                    gripper.close()
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(
+                workers, initializer=_worker_init, initargs=(spec.name, object_name, grasps, cfg)
+            ) as pool:
+                futures = {pool.submit(_worker_chunk, a, b): (a, b) for a, b in todo}
+                for f in as_completed(futures):
+                    start, data = f.result()
+                    done(start, futures[f][1], data)
+    finally:
+        if bar is not None:
+            bar.close()
+    return {k: np.concatenate([chunks[s][k] for s in starts]) for k in CHUNK_ARRAYS}
+
+
+__all__ = [
+    "OUTCOMES",
+    "AttemptParams",
+    "AttemptResult",
+    "CollectConfig",
+    "MovingPadGripper",
+    "attempt_params",
+    "collect",
+    "collection_dir",
+    "database_digest",
+]

@@ -1,0 +1,73 @@
+"""Motion-aware quality: the moving-pad attempts, resuming, and a quick build end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dyngrasp.grasps.database import database_path, load_grasp_database
+from dyngrasp.quality.collect import CollectConfig, MovingPadGripper, attempt_params, collect
+
+pytestmark = pytest.mark.skipif(
+    not database_path("ur5", "cube").exists(), reason="no ur5/cube grasp database"
+)
+
+
+def test_attempt_params_reproducible_and_spread():
+    cfg = CollectConfig()
+    a = [attempt_params(cfg, i, 100) for i in range(300)]
+    assert [x.grasp for x in a[:3]] == [0, 1, 2] and a[100].grasp == 0
+    assert attempt_params(cfg, 17, 100) == a[17]
+    v = np.array([x.speed_mps for x in a])
+    d = np.array([x.direction_world_rad for x in a])
+    assert v.min() >= 0.005 and v.max() <= 0.05
+    assert d.min() >= 0 and d.max() < 2 * np.pi
+    for x in a:
+        assert 0 <= x.direction_obj_rad < 2 * np.pi
+
+
+def test_collect_resumes_from_checkpoints(tmp_path, monkeypatch):
+    grasps = load_grasp_database("ur5", "cube")
+    cfg = CollectConfig(n_attempts=4, chunk=2)
+    first = collect("ur5", "cube", grasps, cfg, progress=False, folder=tmp_path)
+    assert len(first["success"]) == 4 and len(list(tmp_path.glob("chunk_*.npz"))) == 2
+    assert np.all(first["steps"] > 0)
+
+    def fail(*args, **kwargs):
+        raise AssertionError("a checkpointed attempt ran again")
+
+    monkeypatch.setattr(MovingPadGripper, "attempt", fail)
+    again = collect("ur5", "cube", grasps, cfg, progress=False, folder=tmp_path)
+    for k in first:
+        np.testing.assert_array_equal(first[k], again[k])
+
+
+@pytest.mark.slow
+def test_quick_build_end_to_end(tmp_path):
+    """About 10 s on an idle machine, 30 s with both cores busy (torch import, physics)."""
+    from dyngrasp.quality.bench import bench_motion_aware
+    from dyngrasp.quality.build import build_motion_aware
+    from dyngrasp.quality.model import MotionAwareModel
+
+    pytest.importorskip("torch")
+    out = build_motion_aware("ur5", "cube", quick=True, out_dir=tmp_path, progress=False)
+    assert out["n_attempts"] == 24
+    meta = json.loads((tmp_path / "ur5" / "cube.json").read_text())
+    assert meta["collection"]["n_attempts"] == 24
+    assert meta["collection"]["n_attempts_target"] == 10_000
+    assert meta["train"]["n_train"] + meta["train"]["n_test"] == 24
+    assert meta["features"][18:] == ["speed_mps", "direction_sin", "direction_cos"]
+    model = MotionAwareModel.load("ur5", "cube", directory=tmp_path)
+    grasps = load_grasp_database("ur5", "cube")
+    assert model.has_table(grasps)
+    p = model.predict(grasps, 0.03, 1.0)
+    assert p.shape == (len(grasps),) and np.all((p >= 0) & (p <= 1))
+    bench = bench_motion_aware("ur5", directory=tmp_path, objects=["cube"], repeat=10)
+    for key in ("accuracy", "fpr", "fnr", "infer_us_100", "per_object", "facing_motion"):
+        assert key in bench
+    row = bench["per_object"]["cube"]
+    for key in ("accuracy", "fpr", "fnr", "n_train", "n_test", "positive_rate"):
+        assert key in row
+    assert row["infer_us_100"] > 0
