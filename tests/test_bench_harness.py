@@ -16,8 +16,11 @@ OPTS = {"object_kind": "primitive"}
 
 
 def _rows(db) -> list[str]:
-    with sqlite3.connect(db) as c:
-        return [r[0] for r in c.execute("SELECT trial_id FROM trials")]
+    try:
+        with sqlite3.connect(db) as c:
+            return [r[0] for r in c.execute("SELECT trial_id FROM trials")]
+    except sqlite3.OperationalError:  # the sweep has not created its table yet
+        return []
 
 
 def test_grid_is_deterministic_and_prefix_stable():
