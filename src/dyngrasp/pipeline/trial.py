@@ -24,12 +24,11 @@ import numpy as np
 from dyngrasp import __version__
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
-from dyngrasp.motions import Task, slab_pose
-from dyngrasp.objects.models import object_model
+from dyngrasp.motions import Task
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
 from dyngrasp.pipeline.methods import GraspFilter, Method, get_method, make_grasps
-from dyngrasp.planning.scene import PlanningScene
+from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import make_predictor
 from dyngrasp.robots import get_robot
@@ -89,7 +88,7 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
     method = get_method(opts.method)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind)
-    scene = _planning_scene(task, robot, opts.object_kind)
+    scene = scene_for_task(task, robot)
     recorder = None
     try:
         if opts.video:
@@ -127,18 +126,6 @@ def _camera_target(task: Task) -> tuple[float, float, float]:
     r = 0.5 * task.distance_m
     th = task.theta_rad
     return (r * np.cos(th), r * np.sin(th), 0.15)
-
-
-def _planning_scene(task: Task, robot, object_kind: str) -> PlanningScene:
-    scene = PlanningScene(robot, object_kind="primitive")
-    for o in task.obstacles:
-        m = object_model(o.object, "primitive")
-        pose = list(o.pose)
-        pose[2] = -m.bottom_z
-        scene.add_static(o.object, Pose.from_list(pose))
-    if task.slab:
-        scene.add_box(*slab_pose(task))
-    return scene
 
 
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):

@@ -38,13 +38,13 @@ import numpy as np
 
 from dyngrasp.geometry import Pose, yaw_quat
 from dyngrasp.grasps.geometric import geometric_grasps
-from dyngrasp.motions import ConveyorMotion, sample_tasks, slab_pose
+from dyngrasp.motions import ConveyorMotion, sample_tasks
 from dyngrasp.motions.task import Task
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import object_model
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene, scene_for_task
 from dyngrasp.planning.shortcut import path_length
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.robots import RobotSpec, get_robot, nearest_equivalent, solve_ik
@@ -60,19 +60,6 @@ PLAN_TIME_CAP_S = 1.0
 
 
 # ---------------------------------------------------------------------------- scenes
-def scene_for_task(task: Task, robot: RobotSpec) -> PlanningScene:
-    """The planning scene of ``task`` (obstacles and slab), built as a trial builds it."""
-    scene = PlanningScene(robot, object_kind="primitive")
-    for o in task.obstacles:
-        m = object_model(o.object, "primitive")
-        pose = list(o.pose)
-        pose[2] = -m.bottom_z
-        scene.add_static(o.object, Pose.from_list(pose))
-    if task.slab:
-        scene.add_box(*slab_pose(task))
-    return scene
-
-
 def place_target(scene: PlanningScene, task: Task, motion: ConveyorMotion, t: float) -> Pose:
     """Put the pad and the target (resting on it) where the conveyor has them at ``t`` s."""
     m = object_model(task.object, "primitive")

@@ -183,3 +183,19 @@ class PlanningScene:
 
     def close(self) -> None:
         p.disconnect(self.client)
+
+
+def scene_for_task(task, robot: RobotSpec) -> PlanningScene:
+    """The planning scene of a task (a :class:`dyngrasp.motions.Task`): its obstacles
+    standing on the floor and its slab; the target and pad are placed per query."""
+    from dyngrasp.motions import slab_pose
+
+    scene = PlanningScene(robot, object_kind="primitive")
+    for o in task.obstacles:
+        m = object_model(o.object, "primitive")
+        pose = list(o.pose)
+        pose[2] = -m.bottom_z
+        scene.add_static(o.object, Pose.from_list(pose))
+    if task.slab:
+        scene.add_box(*slab_pose(task))
+    return scene
