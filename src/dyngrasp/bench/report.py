@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dyngrasp.bench.paper import METHOD_LABELS, PAPER_TABLE1, SCENARIOS
+from dyngrasp.bench.paper import METHOD_LABELS, METHODS, PAPER_TABLE1, SCENARIOS
 from dyngrasp.bench.store import ResultStore
 from dyngrasp.errors import DyngraspError
 from dyngrasp.paths import atomic_write_text
@@ -67,13 +67,20 @@ def _fmt_cell(c: dict | None, paper: tuple[float, float] | None) -> str:
     return s
 
 
+def _method_order(cells_by_method: dict) -> list[str]:
+    """The paper's row order, then any other methods."""
+    known = [m for m in METHODS if m in cells_by_method]
+    return known + sorted(m for m in cells_by_method if m not in METHODS)
+
+
 def table1_markdown(table: dict) -> str:
     lines = []
     for robot in sorted(table):
         lines.append(f"### {robot}\n")
         lines.append("| method | " + " | ".join(SCENARIOS) + " |")
         lines.append("|---" * (len(SCENARIOS) + 1) + "|")
-        for method, cells in table[robot].items():
+        for method in _method_order(table[robot]):
+            cells = table[robot][method]
             paper = PAPER_TABLE1.get(robot, {}).get(method, {})
             row = [_fmt_cell(cells.get(s), paper.get(s)) for s in SCENARIOS]
             lines.append(f"| {METHOD_LABELS.get(method, method)} | " + " | ".join(row) + " |")
