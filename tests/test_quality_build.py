@@ -44,9 +44,8 @@ def test_collect_resumes_from_checkpoints(tmp_path, monkeypatch):
         np.testing.assert_array_equal(first[k], again[k])
 
 
-@pytest.mark.slow
 def test_quick_build_end_to_end(tmp_path):
-    """About 10 s on an idle machine, 30 s with both cores busy (torch import, physics)."""
+    """About 5 s on an idle machine (30 s with both cores busy: torch import, physics)."""
     from dyngrasp.quality.bench import bench_motion_aware
     from dyngrasp.quality.build import build_motion_aware
     from dyngrasp.quality.model import MotionAwareModel

@@ -14,6 +14,7 @@ worker replaced. Interrupting the sweep loses only the trials in flight.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -28,6 +29,7 @@ from dyngrasp.motions import Task, read_tasks, sample_tasks
 BENCH_SEED = 2021
 DEFAULT_WALL_LIMIT_S = 600.0
 SWEEP_FAILURES = ("crashed", "wall_limit")
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 @dataclass(frozen=True)
@@ -141,6 +143,10 @@ def run_local(
     stats: SweepStats,
     quiet: bool = False,
 ) -> None:
+    # One worker per core: BLAS in each worker stays single-threaded (a multithreaded BLAS
+    # made one 100 x 512 by 512 x 512 product take 70 ms instead of 0.4 ms on a busy machine).
+    for var in BLAS_THREAD_VARS:
+        os.environ.setdefault(var, "1")
     ctx = mp.get_context("spawn")
     pending = list(reversed(todo))
     slots: dict = {}  # conn -> (process, spec, start)
