@@ -60,3 +60,18 @@ def link_index(body: int, link_name: str, client: int) -> int:
         if pybullet.getJointInfo(body, j, physicsClientId=client)[12].decode() == link_name:
             return j
     raise KeyError(f"link {link_name!r} not in the URDF")
+
+
+def drive_fingers(body: int, joints, targets, robot, client: int) -> None:
+    """Position-control the finger ``joints`` of ``body`` toward ``targets`` (m) under the
+    robot's grip force (N) and finger speed (m/s): the one way every client moves fingers."""
+    for j, q in zip(joints, targets, strict=True):
+        pybullet.setJointMotorControl2(
+            body,
+            j,
+            pybullet.POSITION_CONTROL,
+            targetPosition=float(q),
+            force=robot.gripper_force_n,
+            maxVelocity=robot.finger_speed_mps,
+            physicsClientId=client,
+        )

@@ -45,7 +45,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dyngrasp.bullet import connect_direct, joint_indices, link_index, pybullet_data, quiet_stdout
+from dyngrasp.bullet import (
+    connect_direct,
+    drive_fingers,
+    joint_indices,
+    link_index,
+    pybullet_data,
+    quiet_stdout,
+)
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import (
     invert_transform,
@@ -210,29 +217,12 @@ class FloatingGripper:
     # ------------------------------------------------------------------ hand
     def _set_fingers(self, q: np.ndarray, target: np.ndarray) -> None:
         c = self.client
-        for j, qi, ti in zip(self.finger_idx, q, target, strict=True):
+        for j, qi in zip(self.finger_idx, q, strict=True):
             p.resetJointState(self.hand, j, float(qi), 0.0, physicsClientId=c)
-            p.setJointMotorControl2(
-                self.hand,
-                j,
-                p.POSITION_CONTROL,
-                targetPosition=float(ti),
-                force=self.robot.gripper_force_n,
-                maxVelocity=self.robot.finger_speed_mps,
-                physicsClientId=c,
-            )
+        drive_fingers(self.hand, self.finger_idx, target, self.robot, c)
 
     def _command_fingers(self, target: np.ndarray) -> None:
-        for j, ti in zip(self.finger_idx, target, strict=True):
-            p.setJointMotorControl2(
-                self.hand,
-                j,
-                p.POSITION_CONTROL,
-                targetPosition=float(ti),
-                force=self.robot.gripper_force_n,
-                maxVelocity=self.robot.finger_speed_mps,
-                physicsClientId=self.client,
-            )
+        drive_fingers(self.hand, self.finger_idx, target, self.robot, self.client)
 
     def place_hand(self, tcp_world: np.ndarray) -> None:
         """Teleport the open hand so its TCP is at ``tcp_world`` (4x4, world frame), at rest,

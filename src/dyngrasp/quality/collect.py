@@ -73,6 +73,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dyngrasp.bullet import drive_fingers
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
 from dyngrasp.grasps.floating import FloatingGripper
@@ -217,16 +218,7 @@ class MovingPadGripper(FloatingGripper):
         )
 
     def _fingers(self, target: np.ndarray) -> None:
-        for j, ti in zip(self.finger_idx, target, strict=True):
-            p.setJointMotorControl2(
-                self.hand,
-                j,
-                p.POSITION_CONTROL,
-                targetPosition=float(ti),
-                force=self.robot.gripper_force_n,
-                maxVelocity=self.robot.finger_speed_mps,
-                physicsClientId=self.client,
-            )
+        drive_fingers(self.hand, self.finger_idx, target, self.robot, self.client)
 
     def _touching(self) -> bool:
         c = self.client

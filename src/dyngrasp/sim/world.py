@@ -18,6 +18,7 @@ import numpy as np
 
 from dyngrasp.bullet import (
     connect_direct,
+    drive_fingers,
     joint_indices,
     link_index,
     pybullet_data,
@@ -190,16 +191,7 @@ class World:
         spec = self.robot
         target = spec.gripper_closed if close else spec.gripper_open
         self.gripper_closed = close
-        for j, q in zip(self.finger_idx, target, strict=True):
-            p.setJointMotorControl2(
-                self.arm,
-                j,
-                p.POSITION_CONTROL,
-                targetPosition=float(q),
-                force=spec.gripper_force_n,
-                maxVelocity=spec.finger_speed_mps,
-                physicsClientId=self.client,
-            )
+        drive_fingers(self.arm, self.finger_idx, target, spec, self.client)
 
     # ------------------------------------------------------------------ stepping
     def step(self, n: int = 1) -> None:
