@@ -211,6 +211,30 @@ def test_numeric_ik_round_trip(specs, name):
         assert np.abs(seeded[0] - qi).max() < 0.05  # the solution near the seed
 
 
+def test_numeric_ik_warm_start_and_random_fallback(specs):
+    spec = specs["mico"]
+    q = random_q(spec, 6, 11)
+    targets = fk(spec, q)
+    far = np.broadcast_to(spec.home, (1, spec.dof))
+    # a warm seed near each target's solution solves it without random seeds
+    warm = solve_ik(
+        spec, targets, seeds=far, n_random_seeds=0, random_if_unsolved=True, target_seeds=q + 0.03
+    )
+    for qi, sols in zip(q, warm, strict=True):
+        assert len(sols) >= 1 and np.abs(wrap_angle(sols - qi)).max(axis=1).min() < 0.05
+    # targets the common seed alone misses: random seeds solve them only where allowed
+    q = random_q(spec, 40, 12)
+    targets = fk(spec, q)
+    alone = solve_ik(spec, targets, seeds=far, n_random_seeds=0)
+    missed = targets[[len(a) == 0 for a in alone]]
+    assert len(missed) >= 2
+    kw = dict(seeds=far, random_if_unsolved=True, target_seeds=np.full((2, 6), np.nan), rng=0)
+    allowed = solve_ik(spec, missed[:2], n_random_seeds=16, **kw)
+    blocked = solve_ik(spec, missed[:2], random_allowed=np.array([True, False]), **kw)
+    assert all(len(a) >= 1 for a in allowed)
+    assert len(blocked[1]) == 0
+
+
 def test_numeric_ik_is_reproducible(specs):
     spec = specs["mico"]
     targets = fk(spec, random_q(spec, 3, 5))

@@ -42,6 +42,9 @@ from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
 
 PAD_HALF_HEIGHT_M = 0.01
+IK_RETRY_S = 1.0
+"""A target that random IK seeds did not solve gets random seeds again after this long (s);
+meanwhile only its warm start and the arm's configuration seed it (numerical IK)."""
 
 
 @dataclass(frozen=True)
@@ -146,6 +149,11 @@ class DynamicGraspController:
         self.filter_grasps = filter_grasps or (lambda g, pose, vel, rng: np.arange(len(g)))
         self.rank_charged = rank_charged
         self.rng = np.random.default_rng(seed)
+        self._ik_warm: dict[tuple[int, bool], np.ndarray] = {}
+        """The last IK solution of each (grasp index, is-grasp-not-pre-grasp) target, nearest
+        the arm then: next cycle's warm start for the same target (numerical IK)."""
+        self._ik_failed_at: dict[tuple[int, bool], float] = {}
+        """When (s) random IK seeds last failed on a target; retried after ``IK_RETRY_S``."""
         self.stats = ControllerStats()
         self.phase = "track"
         self.current: int | None = None
@@ -210,7 +218,7 @@ class DynamicGraspController:
         idx = np.asarray(self.filter_grasps(self.grasps, predicted, velocity, self.rng))
         if self.rank_charged:
             self.clock.charge("rank", time.perf_counter() - t_rank)
-        choice = self._pick_grasp(arm.q, obj, idx, predicted)
+        choice = self._pick_grasp(arm, obj, idx, predicted)
         if choice is None:
             return Command(compute_s=self.clock.charged_s)
         self.stats.reachable_cycles += 1
@@ -226,20 +234,37 @@ class DynamicGraspController:
         self.stats.num_replans += 1
         return Command(compute_s=self.clock.charged_s, trajectory=traj)
 
-    def _pick_grasp(self, q_now: np.ndarray, obj: np.ndarray, idx: np.ndarray, pose: Pose):
-        """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to ``q_now``, or None."""
+    def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
+        """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None."""
         if len(idx) == 0:
             return None
+        q_now, t_now, n = arm.q, arm.t, len(idx)
         pre_w = obj @ self.grasps.pregrasps[idx]
         grasp_w = obj @ self.grasps.grasps[idx]
         t_ik = time.perf_counter()
         targets = np.concatenate([pre_w, grasp_w])
-        sols = solve_ik(self.robot, targets, seeds=q_now[None], rng=self.rng)
+        keys = [(int(g), j >= n) for j, g in enumerate(np.concatenate([idx, idx]))]
+        warm = np.array([self._ik_warm.get(k, np.full(self.robot.dof, np.nan)) for k in keys])
+        retry = np.array([t_now - self._ik_failed_at.get(k, -np.inf) >= IK_RETRY_S for k in keys])
+        sols = solve_ik(
+            self.robot,
+            targets,
+            seeds=q_now[None],
+            rng=self.rng,
+            random_if_unsolved=True,
+            target_seeds=warm,
+            random_allowed=retry,
+        )
+        for k, sol, tried in zip(keys, sols, retry, strict=True):
+            if len(sol):
+                self._ik_warm[k] = sol[0]
+                self._ik_failed_at.pop(k, None)
+            elif tried:
+                self._ik_failed_at[k] = t_now
         self.stats.num_ik_calls += len(targets)
         self.clock.charge("ik", time.perf_counter() - t_ik, count=len(targets))
         self._place_scene(pose)
         best = None
-        n = len(idx)
         for k in range(n):
             pre, grs = sols[k], sols[n + k]
             if len(pre) == 0 or len(grs) == 0:

@@ -206,7 +206,8 @@ def dls_ik(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Damped-least-squares IK from every seed to every target, all at once.
 
-    ``targets`` (M, 4, 4), ``seeds`` (S, dof). Iterates ``dq = J^T (J J^T + l^2 I)^-1 e``
+    ``targets`` (M, 4, 4), ``seeds`` (S, dof) for every target or (M, S, dof) per target.
+    Iterates ``dq = J^T (J J^T + l^2 I)^-1 e``
     (e = position error in m and rotation vector in rad, base frame), each step at most
     ``max_step`` rad in norm, joint limits enforced after every step. A problem stops when
     it is 100x inside the tolerance, when its error (in tolerances) has not fallen by 10%
@@ -214,8 +215,9 @@ def dls_ik(
     (M, S): within ``pos_tol`` m and ``rot_tol`` rad.
     """
     t = _targets(targets)
-    seeds = np.asarray(seeds, dtype=float).reshape(-1, spec.dof)
-    m, s = t.shape[0], seeds.shape[0]
+    seeds = np.asarray(seeds, dtype=float)
+    seeds = seeds.reshape(-1, spec.dof) if seeds.ndim < 3 else seeds
+    m, s = t.shape[0], seeds.shape[-2]
     q = _limit(spec, np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof).copy())
     tt = np.repeat(t, s, axis=0)
     active = np.arange(q.shape[0])
@@ -244,12 +246,27 @@ def dls_ik(
     return q.reshape(m, s, spec.dof), ok.reshape(m, s)
 
 
+def _per_target_seeds(spec: RobotSpec, m: int, seeds, target_seeds) -> np.ndarray | None:
+    """Seeds (m, S, dof): each target's warm seed (a NaN row falls back to ``seeds[0]``,
+    or to zeros) followed by the common ``seeds``; None when there are neither."""
+    common = None if seeds is None else np.broadcast_to(seeds, (m, *seeds.shape))
+    if target_seeds is None:
+        return None if common is None else np.asarray(common)
+    warm = np.array(target_seeds, dtype=float).reshape(m, 1, spec.dof)
+    missing = np.isnan(warm).any(axis=-1)
+    warm[missing] = 0.0 if seeds is None else seeds[0]
+    return warm if common is None else np.concatenate([warm, common], axis=1)
+
+
 def solve_ik(
     spec: RobotSpec,
     targets,
     seeds=None,
     rng=None,
     n_random_seeds: int = 8,
+    random_if_unsolved: bool = False,
+    target_seeds=None,
+    random_allowed=None,
 ) -> list[np.ndarray]:
     """IK of TCP poses ``targets`` (M, 4, 4) (or one (4, 4)) in the base frame.
 
@@ -259,7 +276,12 @@ def solve_ik(
     multiples to the equivalent nearest ``seeds[0]`` (if given). Other arms use
     :func:`dls_ik` from ``seeds`` (S, dof) plus ``n_random_seeds`` uniform random seeds
     drawn from ``rng`` (a Generator or seed; default seed 0, so results are reproducible),
-    accepting 1e-4 m and 1e-3 rad.
+    accepting 1e-4 m and 1e-3 rad. With ``random_if_unsolved`` the random seeds are tried
+    only for the targets that no given seed solves: the solution nearest the seeds comes
+    at a fraction of the cost, at the price of the other branches of solved targets;
+    ``random_allowed`` (M,) bool then limits the random seeds to the unsolved targets it marks.
+    ``target_seeds`` (M, dof), NaN rows for none, adds one seed per target (a warm start
+    such as the last cycle's solution of the same grasp; numerical IK only).
     """
     t = _targets(targets)
     seeds = None if seeds is None else np.asarray(seeds, float).reshape(-1, spec.dof)
@@ -271,8 +293,20 @@ def solve_ik(
         lo = np.where(spec.continuous, -np.pi, spec.lower)
         hi = np.where(spec.continuous, np.pi, spec.upper)
         random = rng.uniform(lo, hi, size=(n_random_seeds, spec.dof))
-        all_seeds = random if seeds is None else np.vstack([seeds, random])
-        q, ok = dls_ik(spec, t, all_seeds)
+        given = _per_target_seeds(spec, len(t), seeds, target_seeds)
+        if given is not None and random_if_unsolved:
+            n_given = given.shape[1]
+            q, ok = dls_ik(spec, t, given)
+            allowed = np.ones(len(t), bool) if random_allowed is None else random_allowed
+            unsolved = np.flatnonzero(~ok.any(axis=1) & allowed)
+            if unsolved.size and n_random_seeds:
+                qr, okr = dls_ik(spec, t[unsolved], random)
+                q = np.concatenate([q, np.zeros((len(t), n_random_seeds, spec.dof))], axis=1)
+                ok = np.concatenate([ok, np.zeros((len(t), n_random_seeds), bool)], axis=1)
+                q[unsolved, n_given:], ok[unsolved, n_given:] = qr, okr
+        else:
+            rand = np.broadcast_to(random, (len(t), *random.shape))
+            q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
         sols = []
         for i in range(t.shape[0]):
             qi = q[i][ok[i]]
