@@ -70,3 +70,23 @@ def test_quick_build_end_to_end(tmp_path):
     for key in ("accuracy", "fpr", "fnr", "n_train", "n_test", "positive_rate"):
         assert key in row
     assert row["infer_us_100"] > 0
+
+
+def test_cli_attempts_reaches_the_build(monkeypatch, capsys):
+    import dyngrasp.quality.build as qb
+    from dyngrasp.cli import main
+
+    seen = {}
+
+    def fake(robot, obj, quick=False, workers=1, n_attempts=None, **kw):
+        seen[(robot, obj)] = n_attempts
+        return {"n_attempts": n_attempts}
+
+    monkeypatch.setattr(qb, "build_motion_aware", fake)
+    argv = ["build", "motion-aware", "--robot", "mico", "--object", "cube", "--attempts", "300"]
+    assert main(argv) == 0
+    assert seen == {("mico", "cube"): 300}
+    with pytest.raises(SystemExit) as stop:
+        main(["build", "motion-aware", "--attempts", "0"])
+    assert stop.value.code == 2
+    assert "--attempts" in capsys.readouterr().err

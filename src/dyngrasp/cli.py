@@ -189,7 +189,9 @@ def cmd_build(a) -> None:
 
         for r in _robots_arg(a.robot):
             for o in _objects_arg(a.object):
-                out[f"{r}/{o}"] = build_motion_aware(r, o, quick=a.quick, workers=a.workers)
+                out[f"{r}/{o}"] = build_motion_aware(
+                    r, o, quick=a.quick, workers=a.workers, n_attempts=a.attempts
+                )
     else:
         from dyngrasp.prediction.train_lstm import build_predictor
 
@@ -389,6 +391,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--object", default="all")
     b.add_argument("--quick", action="store_true", help="a small build, for tests")
     b.add_argument("--workers", type=_positive_int, default=1)
+    b.add_argument(
+        "--attempts",
+        type=_positive_int,
+        help="motion-aware: attempts per object and gripper (default 10000, the paper's)",
+    )
     b.set_defaults(fn=cmd_build)
 
     g = sub.add_parser("grasps", help="grasp databases")
