@@ -39,6 +39,20 @@ def _positive_float(s: str) -> float:
     return v
 
 
+def _nonnegative_float(s: str) -> float:
+    v = float(s)
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {s}")
+    return v
+
+
+def _probability(s: str) -> float:
+    v = float(s)
+    if not 0 <= v < 1:
+        raise argparse.ArgumentTypeError(f"must be a probability in [0, 1), got {s}")
+    return v
+
+
 # ---------------------------------------------------------------------------- robot
 def cmd_robot(a) -> None:
     from dyngrasp.robots import get_robot, robot_info, write_urdf
@@ -107,7 +121,7 @@ def _task_from_args(a):
                 f"--task-index {a.task_index} out of range: {a.task_file} has {len(tasks)} tasks"
             )
         return tasks[a.task_index]
-    return sample_tasks(a.robot, a.scenario, [a.object], a.seed + 1, 0)[a.seed]
+    return sample_tasks(a.robot, a.scenario, [a.object], a.seed + 1, 0, a.speed_scale)[a.seed]
 
 
 def _options(a, video: str | None):
@@ -120,7 +134,21 @@ def _options(a, video: str | None):
         clock_scale=a.clock_scale,
         object_kind=a.objects,
         video=video,
+        **_perception_options(a, everything=True),
     )
+
+
+def _perception_options(a, everything: bool = False) -> dict:
+    """The pose sensor's TrialOptions from the flags; only those that differ from the
+    paper's sensor unless ``everything`` (so sweeps of the paper's protocol keep their ids)."""
+    values = {
+        "pose_rate_hz": (a.pose_rate_hz, 5.0),
+        "pose_noise_mm": (a.pose_noise_mm, 0.0),
+        "pose_noise_deg": (a.pose_noise_deg, 0.0),
+        "pose_latency_ms": (a.pose_latency_ms, 0.0),
+        "pose_dropout": (a.pose_dropout, 0.0),
+    }
+    return {k: v for k, (v, default) in values.items() if everything or v != default}
 
 
 def cmd_run(a) -> None:
@@ -253,8 +281,10 @@ def cmd_sweep(a) -> None:
             "clock": a.clock,
             "clock_scale": a.clock_scale,
             "object_kind": a.objects,
+            **_perception_options(a),
         },
         task_file=a.task_file,
+        speed_scale=a.speed_scale,
     )
     stats = run_sweep(
         grid,
@@ -323,9 +353,15 @@ def _check_writable(path: str) -> None:
 # ---------------------------------------------------------------------------- parser
 def _add_trial_options(s: argparse.ArgumentParser) -> None:
     s.add_argument(
-        "--method", default="rm", help="rm, reach, motion, baseline, noseed, nopred, simple"
+        "--method", default="rm", help="rm, reach, motion, baseline, noseed, nopred, rm+, simple"
     )
-    s.add_argument("--predictor", default="kf", help="kf, kf-cv, kf-ca, cv, none, oracle")
+    s.add_argument("--predictor", default="kf", help="kf, kf-cv, kf-ca, cv, lstm, none, oracle")
+    _add_run_options(s)
+    s.add_argument("--json", action="store_true")
+
+
+def _add_run_options(s: argparse.ArgumentParser) -> None:
+    """Options shared by a single trial and a sweep: clock, objects, sensor, speeds."""
     s.add_argument("--clock", default="budget", choices=["budget", "measured"])
     s.add_argument("--clock-scale", type=_positive_float, default=1.0)
     s.add_argument(
@@ -334,7 +370,22 @@ def _add_trial_options(s: argparse.ArgumentParser) -> None:
         choices=["mesh", "primitive"],
         help="YCB meshes or procedural stand-ins",
     )
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--pose-rate-hz", type=_positive_float, default=5.0, help="sensor frame rate")
+    s.add_argument(
+        "--pose-noise-mm", type=_nonnegative_float, default=0.0, help="position noise, std/axis"
+    )
+    s.add_argument(
+        "--pose-noise-deg", type=_nonnegative_float, default=0.0, help="rotation noise, std/axis"
+    )
+    s.add_argument(
+        "--pose-latency-ms", type=_nonnegative_float, default=0.0, help="capture-to-controller"
+    )
+    s.add_argument(
+        "--pose-dropout", type=_probability, default=0.0, help="probability a frame is lost"
+    )
+    s.add_argument(
+        "--speed-scale", type=_positive_float, default=1.0, help="multiplies every conveyor speed"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -438,9 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="run again the trials recorded as crashed or wall_limit",
     )
     k.add_argument("--predictor", default="kf")
-    k.add_argument("--clock", default="budget", choices=["budget", "measured"])
-    k.add_argument("--clock-scale", type=_positive_float, default=1.0)
-    k.add_argument("--objects", default="mesh", choices=["mesh", "primitive"])
+    _add_run_options(k)
     k.add_argument("--problems", type=_positive_int, default=200)
     k.add_argument("--noise-mm", type=float, default=0.0)
     k.add_argument("--png")

@@ -49,8 +49,11 @@ def build_grid(
     trials: int,
     options: dict | None = None,
     task_file: str | None = None,
+    speed_scale: float = 1.0,
 ) -> list[TrialSpec]:
-    """The trials of a sweep, in a fixed order (task-major, so partial sweeps are balanced)."""
+    """The trials of a sweep, in a fixed order (task-major, so partial sweeps are balanced).
+    ``speed_scale`` multiplies the sampled tasks' conveyor speeds (the task lines record
+    the speeds, so the trial ids differ from the unscaled ones)."""
     options = dict(options or {})
     if task_file:
         tasks: list[tuple[int, Task]] = list(enumerate(read_tasks(task_file)))
@@ -58,7 +61,7 @@ def build_grid(
         tasks = []
         for r in robots:
             for s in scenarios:
-                sampled = sample_tasks(r, s, objects, trials, BENCH_SEED)
+                sampled = sample_tasks(r, s, objects, trials, BENCH_SEED, speed_scale)
                 tasks += [(i // len(objects), t) for i, t in enumerate(sampled)]
     grid = []
     for index, task in tasks:

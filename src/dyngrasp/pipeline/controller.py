@@ -42,6 +42,8 @@ from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
 
 PAD_HALF_HEIGHT_M = 0.01
+FILTER_BATCH = 10
+"""Grasps per batch when ``more_grasps`` looks further down the ranking (the filter's size)."""
 IK_RETRY_S = 1.0
 """A target that random IK seeds did not solve gets random seeds again after this long (s);
 meanwhile only its warm start and the arm's configuration seed it (numerical IK)."""
@@ -75,6 +77,21 @@ class ControllerConfig:
     #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
     #: binds first, so results do not depend on the machine's speed.
     plan_time_s: float = 5.0
+    #: Prediction horizon of a tracking cycle: "steps", the paper's 2/1/0 s rule by the
+    #: distance to the pre-grasp; or "intercept", the time the arm needs to get there.
+    horizon: str = "steps"
+    #: Extrapolate the pose estimate to the present (the latest observation is
+    #: ``latency`` old) for the horizon and CANGRASP; off: the paper's latest observation.
+    #: "intercept": aim where the object will be this long (s) after the arm arrives, so
+    #: the object moves into the open hand rather than the hand onto the object.
+    intercept_lead_s: float = 0.5
+    estimate_now: bool = False
+    #: Also check, for this long (s) after a tracking motion arrives, the arm resting at
+    #: the pre-grasp against the target moving on (0: the motion's own duration only).
+    hold_check_s: float = 0.0
+    #: When no filtered grasp is feasible, try up to this many further batches of
+    #: ``FILTER_BATCH`` grasps down the ranking (0: the paper, the filtered grasps only).
+    more_grasps: int = 0
 
 
 @dataclass(frozen=True)
@@ -160,6 +177,8 @@ class DynamicGraspController:
         self.planned_pregrasp: np.ndarray | None = None
         self.trajectory = JointTrajectory.hold(robot.home)
         self.previous_path: np.ndarray | None = None
+        self.arrival_s: float | None = None
+        """When (s) the latest tracking trajectory reaches its pre-grasp ("intercept")."""
         self.planner = SeededPlanner(
             scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
         )
@@ -210,29 +229,53 @@ class DynamicGraspController:
         self.scene.set_pad(pad)
 
     def _track(self, arm: ArmState) -> Command:
-        horizon = self._horizon(arm)
-        predicted = self.predictor.predict(horizon)
-        obj = predicted.matrix()
-        t_rank = time.perf_counter()
-        velocity = self.predictor.velocity()
-        idx = np.asarray(self.filter_grasps(self.grasps, predicted, velocity, self.rng))
-        if self.rank_charged:
-            self.clock.charge("rank", time.perf_counter() - t_rank)
-        choice = self._pick_grasp(arm, obj, idx, predicted)
-        if choice is None:
-            return Command(compute_s=self.clock.charged_s)
-        self.stats.reachable_cycles += 1
-        g, q_pre, _ = choice
-        if self.current is not None and g != self.current:
-            self.stats.num_grasp_switches += 1
-        self.current = g
-        self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
-        traj = self._plan_to(arm, q_pre)
+        if self.cfg.horizon == "intercept" and self.arrival_s is not None:
+            t_goal = max(arm.t, self.arrival_s) + self.cfg.intercept_lead_s
+        elif self.cfg.estimate_now:
+            t_goal = arm.t + self._horizon(arm)
+        else:
+            t_goal = None
+        if t_goal is None:  # the paper: the horizon counts from the latest observation
+            predicted = self.predictor.predict(self._horizon(arm))
+        else:
+            predicted = self.pose_at(t_goal)
+        reachable, traj = self._track_to(arm, predicted)
+        if traj is not None and self.cfg.horizon == "intercept":
+            # t = T_arm(pose(t)) by fixed-point iteration, one step per cycle: the next
+            # cycle aims where the object will be when this motion arrives
+            self.arrival_s = traj.end_time
+        self.stats.reachable_cycles += int(reachable)
         if traj is None:
             return Command(compute_s=self.clock.charged_s)
         self.trajectory = traj
         self.stats.num_replans += 1
         return Command(compute_s=self.clock.charged_s, trajectory=traj)
+
+    def _track_to(self, arm: ArmState, predicted: Pose) -> tuple[bool, JointTrajectory | None]:
+        """Pick a grasp at the object's ``predicted`` pose and plan toward its pre-grasp;
+        returns (a reachable grasp was found, the trajectory or None)."""
+        obj = predicted.matrix()
+        t_rank = time.perf_counter()
+        velocity = self.predictor.velocity()
+        extra = self.cfg.more_grasps
+        size = {"size": FILTER_BATCH * (1 + extra)} if extra else {}
+        ranked = np.asarray(self.filter_grasps(self.grasps, predicted, velocity, self.rng, **size))
+        if self.rank_charged:
+            self.clock.charge("rank", time.perf_counter() - t_rank)
+        choice = None
+        for start in range(0, len(ranked) if extra else 1, FILTER_BATCH):
+            idx = ranked if not extra else ranked[start : start + FILTER_BATCH]
+            choice = self._pick_grasp(arm, obj, idx, predicted)
+            if choice is not None:
+                break
+        if choice is None:
+            return False, None
+        g, q_pre, _ = choice
+        if self.current is not None and g != self.current:
+            self.stats.num_grasp_switches += 1
+        self.current = g
+        self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
+        return True, self._plan_to(arm, q_pre)
 
     def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
         """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None."""
@@ -308,13 +351,26 @@ class DynamicGraspController:
         traj = None
         if result.path is not None:
             traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
-            if not self._trajectory_free(traj):
+            if not self._trajectory_free(traj) or not self._rest_free(traj):
                 traj = None
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
         if traj is not None:
             self.previous_path = result.path
         return traj
+
+    def _rest_free(self, traj: JointTrajectory) -> bool:
+        """Is the arm, resting at the trajectory's end for ``hold_check_s`` after it, clear
+        of the target moving on (checked every ``waypoint_dt_s``)?"""
+        if self.cfg.hold_check_s <= 0:
+            return True
+        q_end = traj.positions[-1]
+        n = max(1, int(np.ceil(self.cfg.hold_check_s / self.cfg.waypoint_dt_s)))
+        for t in traj.end_time + np.linspace(0.0, self.cfg.hold_check_s, n + 1)[1:]:
+            self._place_scene(self.pose_at(t))
+            if not self.scene.free(q_end)[0]:
+                return False
+        return True
 
     def _trajectory_free(self, traj: JointTrajectory, ignore_target: bool = False) -> bool:
         """Is the timed trajectory collision-free against the *moving* target and pad?
@@ -339,7 +395,9 @@ class DynamicGraspController:
         """CANGRASP on the current estimated (not predicted) object pose."""
         if self.current is None:
             return False
-        est = self.predictor.predict(0.0).matrix()
+        est = (
+            self.pose_at(arm.t) if self.cfg.estimate_now else self.predictor.predict(0.0)
+        ).matrix()
         pre = est @ self.grasps.pregrasps[self.current]
         ee = fk(self.robot, arm.q)
         d = float(np.linalg.norm(ee[:3, 3] - pre[:3, 3]))

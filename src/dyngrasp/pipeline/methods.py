@@ -7,6 +7,14 @@ Table I of the paper (grasps from the database; 10 grasps tried per cycle):
 * ``baseline``: 10 grasps drawn at random each cycle;
 * ``noseed``: ``rm`` without trajectory seeding; ``nopred``: ``rm`` without prediction.
 
+Beyond the paper: ``rm+`` = ``rm`` whose prediction horizon each cycle is the time the arm
+needs to reach the pre-grasp (the intercept, t = T_arm(pose(t))) instead of the 2/1/0 s rule,
+with the pose estimate extrapolated to the present (so sensor latency is compensated), and
+each tracking motion also checked for the second after it arrives, while the arm waits at
+the pre-grasp and the object keeps moving; and when none of the 10 filtered grasps has a
+collision-free IK (the top slab hides the best-ranked ones), the next 10 of the ranking are
+tried, and so on down the whole database.
+
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
 
@@ -32,7 +40,8 @@ FILTER_SIZE = 10
 class Method:
     """``grasps``: 'database' or 'geometric'; ``ranking``: 'rm', 'reach', 'motion',
     'random' or 'all'; ``seeding``: seed plans with the previous path; ``predictor``:
-    overrides the trial's predictor (None keeps it)."""
+    overrides the trial's predictor (None keeps it); ``controller``: (field, value) pairs
+    that override :class:`dyngrasp.pipeline.controller.ControllerConfig`."""
 
     name: str
     description: str
@@ -40,6 +49,7 @@ class Method:
     ranking: str = "rm"
     seeding: bool = True
     predictor: str | None = None
+    controller: tuple[tuple[str, object], ...] = ()
 
     @property
     def rank_charged(self) -> bool:
@@ -56,6 +66,16 @@ METHODS: dict[str, Method] = {
         Method("baseline", "10 database grasps drawn at random each cycle", ranking="random"),
         Method("noseed", "rm without trajectory seeding", seeding=False),
         Method("nopred", "rm without motion prediction", predictor="none"),
+        Method(
+            "rm+",
+            "rm aiming where the arm intercepts the object, estimates brought to the present",
+            controller=(
+                ("horizon", "intercept"),
+                ("estimate_now", True),
+                ("hold_check_s", 1.0),
+                ("more_grasps", 9),
+            ),
+        ),
         Method(
             "simple", "geometric grasps, all tried each cycle", grasps="geometric", ranking="all"
         ),
@@ -140,19 +160,25 @@ class GraspFilter:
         return np.argsort(-self.quality.predict(grasps, speed, direction), kind="stable")
 
     def __call__(
-        self, grasps: GraspSet, pose: Pose, velocity: np.ndarray, rng: np.random.Generator
+        self,
+        grasps: GraspSet,
+        pose: Pose,
+        velocity: np.ndarray,
+        rng: np.random.Generator,
+        size: int = FILTER_SIZE,
     ) -> np.ndarray:
+        """The ``size`` grasps to try, best first (the paper: 10)."""
         ranking = self.method.ranking
         n = len(grasps)
         if ranking == "all":
             return np.arange(n)
         if ranking == "random":
-            return rng.choice(n, size=min(FILTER_SIZE, n), replace=False)
+            return rng.choice(n, size=min(size, n), replace=False)
         obj = pose.matrix()
         if ranking == "reach":
-            return self._by_reach(grasps, obj)[:FILTER_SIZE]
+            return self._by_reach(grasps, obj)[:size]
         if ranking == "motion":
-            return self._by_motion(grasps, obj, velocity)[:FILTER_SIZE]
+            return self._by_motion(grasps, obj, velocity)[:size]
         return _merge_top(
-            [self._by_reach(grasps, obj), self._by_motion(grasps, obj, velocity)], FILTER_SIZE
+            [self._by_reach(grasps, obj), self._by_motion(grasps, obj, velocity)], size
         )

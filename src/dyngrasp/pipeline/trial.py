@@ -16,7 +16,7 @@ IK seeds all derive from ``task.seed`` (the measured clock excepted).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,9 +33,12 @@ from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import make_predictor
 from dyngrasp.robots import get_robot
 from dyngrasp.sim import judge
+from dyngrasp.sim.perception import PerceptionSpec, PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8
+SENSOR_STREAM = 7
+"""The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,21 @@ class TrialOptions:
     clock_scale: float = 1.0
     object_kind: str = "mesh"
     pose_rate_hz: float = 5.0
+    pose_noise_mm: float = 0.0
+    pose_noise_deg: float = 0.0
+    pose_latency_ms: float = 0.0
+    pose_dropout: float = 0.0
     video: str | None = None
+
+    def perception(self) -> PerceptionSpec:
+        """The pose sensor these options describe (SI units)."""
+        return PerceptionSpec(
+            rate_hz=self.pose_rate_hz,
+            noise_m=self.pose_noise_mm / 1e3,
+            noise_rad=float(np.radians(self.pose_noise_deg)),
+            latency_s=self.pose_latency_ms / 1e3,
+            dropout=self.pose_dropout,
+        )
 
 
 @dataclass(frozen=True)
@@ -131,7 +148,7 @@ def _camera_target(task: Task) -> tuple[float, float, float]:
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
     grasps = make_grasps(method, task.object, robot, opts.object_kind)
     name = method.predictor or opts.predictor
-    predictor = make_predictor(name, **_predictor_options(name, world))
+    predictor = make_predictor(name, **_predictor_options(name, world, opts.perception()))
     return DynamicGraspController(
         robot,
         grasps,
@@ -139,7 +156,7 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         scene,
         task.object,
         world.target_model.bottom_z,
-        config=ControllerConfig(seeding=method.seeding),
+        config=replace(ControllerConfig(seeding=method.seeding), **dict(method.controller)),
         clock=ComputeClock(opts.clock, opts.clock_scale),
         filter_grasps=GraspFilter(method, robot, task.object),
         rank_charged=method.rank_charged,
@@ -152,14 +169,15 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
 EXACT_POSE_SIGMA_M = 0.0005
 
 
-def _predictor_options(name: str, world: World) -> dict:
-    """Constructor options of predictor ``name`` for noise-free pose observations."""
+def _predictor_options(name: str, world: World, sensor: PerceptionSpec) -> dict:
+    """Constructor options of predictor ``name`` for the sensor's pose observations (the
+    filters are told the sensor's position noise, never the true trajectory)."""
     if name == "oracle":
         return {"fn": _oracle(world)}
     if name in ("kf", "kf-cv", "kf-ca"):
-        return {"sigma": EXACT_POSE_SIGMA_M}
+        return {"sigma": max(EXACT_POSE_SIGMA_M, sensor.noise_m)}
     if name == "lstm":
-        return {"noise_m": 0.0}
+        return {"noise_m": sensor.noise_m}
     return {}
 
 
@@ -177,8 +195,7 @@ def _oracle(world: World):
 
 def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorder):
     """The simulation loop; returns (success, failure_reason)."""
-    obs_period = 1.0 / opts.pose_rate_hz
-    next_obs = 0.0
+    sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
     pending = None
     active = JointTrajectory.hold(world.robot.home)
@@ -188,9 +205,10 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
     try:
         while True:
             t = world.t
-            if t >= next_obs - 1e-9:
-                ctrl.observe(t, world.target_pose())
-                next_obs += obs_period
+            if sensor.due(t):
+                sensor.capture(t, world.target_pose())
+            for stamp, pose in sensor.deliver(t):
+                ctrl.observe(stamp, pose)
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
@@ -198,7 +216,7 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
                     pending = (t + cmd.compute_s, cmd)
                     busy_until = t + cmd.compute_s
                 else:
-                    busy_until = next_obs
+                    busy_until = sensor.next_arrival_s()
             if pending is not None and t >= pending[0] - 1e-9:
                 cmd = pending[1]
                 pending = None
