@@ -119,3 +119,26 @@ def test_rerun_failures_runs_crashed_trials_again(tmp_path):
     run_sweep(grid, str(db), workers=1, quiet=True)
     again = run_sweep(grid, str(db), workers=1, quiet=True, rerun_failures=True)
     assert again["ran"] == 1 and again["rows"] == 1
+
+
+def test_off_protocol_trials_feed_the_beyond_report_not_table1(tmp_path):
+    db = tmp_path / "r.sqlite"
+    paper = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
+    noisy = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, {**OPTS, "pose_noise_mm": 5.0})
+    fast = build_grid(
+        ["ur5"], ["linear"], ["simple"], ["cube"], 2, {**OPTS, "speed_scale": 2.0}, speed_scale=2.0
+    )
+    assert fast[0].task["speed_mps"] == pytest.approx(2 * paper[0].task["speed_mps"])
+    run_sweep(paper + noisy + fast, str(db), workers=1, quiet=True)
+    stored = ResultStore(db)
+    try:
+        opts = sorted(json.dumps(r.get("options"), sort_keys=True) for r in stored.results())
+    finally:
+        stored.close()
+    assert len(opts) == 6 and sum('"pose_noise_mm": 5.0' in o for o in opts) == 2
+    table = report(str(db), str(tmp_path / "rep"))
+    assert table["ur5"]["simple"]["linear"]["n"] == 2  # the paper's protocol only
+    text = (tmp_path / "rep" / "beyond.md").read_text()
+    assert "pose noise, position" in text and "conveyor speed" in text
+    for f in ("success_vs_noise_mm.png", "success_vs_speed.png"):
+        assert (tmp_path / "rep" / f).stat().st_size > 0

@@ -282,6 +282,7 @@ def cmd_sweep(a) -> None:
             "clock_scale": a.clock_scale,
             "object_kind": a.objects,
             **_perception_options(a),
+            **({"speed_scale": a.speed_scale} if a.speed_scale != 1.0 else {}),
         },
         task_file=a.task_file,
         speed_scale=a.speed_scale,

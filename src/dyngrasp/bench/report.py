@@ -190,15 +190,20 @@ def fig6(rows: list[dict], png: Path, bins: int = 5) -> None:
 
 
 def report(db: str, out_dir: str | None = None) -> dict:
-    """Write table1.md, table1.csv, per_object.md and fig6.png into ``out_dir`` (if given);
-    return Table I as {robot: {method: {scenario: {success, grasp_time_s, n}}}}."""
+    """Write table1.md, table1.csv, per_object.md and fig6.png into ``out_dir`` (if given),
+    from the trials of the paper's protocol, and beyond.md with its plots from the others
+    (:mod:`dyngrasp.bench.beyond`); return Table I as
+    {robot: {method: {scenario: {success, grasp_time_s, n}}}}."""
     if not Path(db).exists():
         raise DyngraspError(f"no results database {db}: run `dyngrasp bench ... --db {db}` first")
+    from dyngrasp.bench.beyond import is_paper_protocol, write_beyond
+
     store = ResultStore(db)
     try:
-        rows = store.results()
+        every = store.results()
     finally:
         store.close()
+    rows = [r for r in every if is_paper_protocol(r)]
     full = summarise(rows, ("robot", "method", "scenario"))
     if out_dir:
         out = Path(out_dir)
@@ -207,6 +212,7 @@ def report(db: str, out_dir: str | None = None) -> dict:
         atomic_write_text(out / "table1.csv", table1_csv(full))
         atomic_write_text(out / "per_object.md", "# Per object\n\n" + per_object_markdown(rows))
         fig6(rows, out / "fig6.png")
+        write_beyond(every, out)
     return {
         robot: {
             method: {

@@ -41,6 +41,10 @@ class TrialSpec:
     options: dict = field(default_factory=dict)
 
 
+#: Sweep options that shape the tasks rather than the trial (recorded, not passed on).
+TASK_OPTIONS = ("speed_scale",)
+
+
 def build_grid(
     robots: list[str],
     scenarios: list[str],
@@ -97,7 +101,8 @@ def run_spec(spec: TrialSpec) -> dict:
 
     t0 = time.perf_counter()
     try:
-        opts = TrialOptions(method=spec.method, **spec.options)
+        run = {k: v for k, v in spec.options.items() if k not in TASK_OPTIONS}
+        opts = TrialOptions(method=spec.method, **run)
         return run_trial(Task.from_dict(spec.task), opts).to_dict()
     except Exception as e:  # noqa: BLE001  (a crashed trial is a result, not a sweep failure)
         r = _failed_result(spec, "crashed", time.perf_counter() - t0)
@@ -163,7 +168,7 @@ def run_local(
         return parent, proc
 
     def record(spec: TrialSpec, result: dict) -> None:
-        store.add(spec.tid, spec.task_index, result)
+        store.add(spec.tid, spec.task_index, result, spec.options)
         stats.ran += 1
         stats.sim_s += float(result.get("sim_time_s") or 0.0)
         bar.update(1)
@@ -240,7 +245,7 @@ def run_ray(
                     result = ray.get(ref)
                 except Exception:  # noqa: BLE001  (a lost worker is a crashed trial)
                     result = _failed_result(spec, "crashed", now - start)
-                store.add(spec.tid, spec.task_index, result)
+                store.add(spec.tid, spec.task_index, result, spec.options)
                 stats.ran += 1
                 stats.sim_s += float(result.get("sim_time_s") or 0.0)
                 bar.update(1)
@@ -249,7 +254,10 @@ def run_ray(
                     ray.cancel(ref, force=True)
                     del inflight[ref]
                     store.add(
-                        spec.tid, spec.task_index, _failed_result(spec, "wall_limit", now - start)
+                        spec.tid,
+                        spec.task_index,
+                        _failed_result(spec, "wall_limit", now - start),
+                        spec.options,
                     )
                     stats.ran += 1
                     bar.update(1)

@@ -60,8 +60,11 @@ class ResultStore:
     def finished_ids(self) -> set[str]:
         return {row[0] for row in self.db.execute("SELECT trial_id FROM trials")}
 
-    def add(self, tid: str, task_index: int, result: dict) -> bool:
-        """Insert one trial's result; False if it was already there."""
+    def add(self, tid: str, task_index: int, result: dict, options: dict | None = None) -> bool:
+        """Insert one trial's result, with the trial options that ran it (kept in the
+        result JSON as ``options``); False if it was already there."""
+        if options is not None:
+            result = {**result, "options": options}
         cur = self.db.execute(
             "INSERT OR IGNORE INTO trials VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
             (
