@@ -43,7 +43,7 @@ def test_sweep_resumes_and_reports(tmp_path):
     table = report(str(db), str(tmp_path / "rep"))
     cell = table["ur5"]["simple"]["linear"]
     assert cell["n"] == 2 and 0.0 <= cell["success"] <= 1.0
-    for f in ["table1.md", "table1.csv", "per_object.md", "fig6.png"]:
+    for f in ["table1.md", "table1.csv", "per_object.md", "timing.md", "fig6.png"]:
         assert (tmp_path / "rep" / f).stat().st_size > 0
 
 

@@ -147,6 +147,38 @@ def per_object_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def timing_markdown(rows: list[dict]) -> str:
+    """Measured per-cycle wall times (ms) per robot and method: the median over trials of
+    each trial's p50, and the 99th percentile over trials of each trial's p99, for the
+    whole cycle and for the motion plan."""
+    lines = [
+        "| robot | method | cycle p50 (ms) | cycle p99 (ms) | plan p50 (ms) | plan p99 (ms) "
+        "| trials |",
+        "|---" * 7 + "|",
+    ]
+    groups: dict = defaultdict(list)
+    for r in rows:
+        if r.get("cycle_ms_p50") is not None:
+            groups[(r["robot"], r["method"])].append(r)
+    for (robot, method), rs in sorted(groups.items()):
+
+        def stat(key: str, q: float, rs=rs) -> str:
+            v = [r[key] for r in rs if r.get(key) is not None]
+            return f"{np.percentile(v, q):.1f}" if v else "–"
+
+        cells = [
+            robot,
+            method,
+            stat("cycle_ms_p50", 50),
+            stat("cycle_ms_p99", 99),
+            stat("planner_ms_p50", 50),
+            stat("planner_ms_p99", 99),
+            str(len(rs)),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def fig6(rows: list[dict], png: Path, bins: int = 5) -> None:
     """Success rate vs distance r of the linear path from the base, with and without
     reachability (``rm`` / ``reach`` against ``baseline`` / ``motion``), per robot."""
@@ -190,7 +222,8 @@ def fig6(rows: list[dict], png: Path, bins: int = 5) -> None:
 
 
 def report(db: str, out_dir: str | None = None) -> dict:
-    """Write table1.md, table1.csv, per_object.md and fig6.png into ``out_dir`` (if given),
+    """Write table1.md, table1.csv, per_object.md, timing.md and fig6.png into ``out_dir``
+    (if given),
     from the trials of the paper's protocol, and beyond.md with its plots from the others
     (:mod:`dyngrasp.bench.beyond`); return Table I as
     {robot: {method: {scenario: {success, grasp_time_s, n}}}}."""
@@ -211,6 +244,10 @@ def report(db: str, out_dir: str | None = None) -> dict:
         atomic_write_text(out / "table1.md", "# Table I\n\n" + table1_markdown(full))
         atomic_write_text(out / "table1.csv", table1_csv(full))
         atomic_write_text(out / "per_object.md", "# Per object\n\n" + per_object_markdown(rows))
+        atomic_write_text(
+            out / "timing.md",
+            "# Measured cycle times (wall clock, this machine)\n\n" + timing_markdown(rows),
+        )
         fig6(rows, out / "fig6.png")
         write_beyond(every, out)
     return {
