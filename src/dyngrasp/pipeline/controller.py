@@ -89,6 +89,9 @@ class ControllerConfig:
     #: Also check, for this long (s) after a tracking motion arrives, the arm resting at
     #: the pre-grasp against the target moving on (0: the motion's own duration only).
     hold_check_s: float = 0.0
+    #: Lift by ``lift_m`` plus the conveyor's estimated rise over the lift and the hold
+    #: (off: ``lift_m`` in the world, which a rising conveyor eats into).
+    lift_over_rise: bool = False
     #: When no filtered grasp is feasible, try up to this many further batches of
     #: ``FILTER_BATCH`` grasps down the ranking (0: the paper, the filtered grasps only).
     more_grasps: int = 0
@@ -445,10 +448,15 @@ class DynamicGraspController:
             times.append(tk - t_start)
             poses.append(self.pose_at(tk).matrix() @ grasp)
         lifted_from = poses[-1]
+        lift_m = cfg.lift_m
+        if cfg.lift_over_rise:
+            # a conveyor rising under the hand (z motion) must not catch up during the hold
+            rise_mps = max(0.0, float(self.predictor.velocity()[2]))
+            lift_m += rise_mps * (cfg.lift_s + cfg.hold_s)
         n_lift = max(2, int(np.ceil(cfg.lift_s / cfg.waypoint_dt_s)))
         for k in range(1, n_lift + 1):
             s = k / n_lift
-            up = make_transform(np.eye(3), np.array([0.0, 0.0, cfg.lift_m * s]))
+            up = make_transform(np.eye(3), np.array([0.0, 0.0, lift_m * s]))
             times.append(times[-1] + cfg.lift_s / n_lift)
             poses.append(up @ lifted_from)
         qs = self._cartesian_ik(q0, np.array(poses[1:]))

@@ -13,7 +13,8 @@ with the pose estimate extrapolated to the present (so sensor latency is compens
 each tracking motion also checked for the second after it arrives, while the arm waits at
 the pre-grasp and the object keeps moving; and when none of the 10 filtered grasps has a
 collision-free IK (the top slab hides the best-ranked ones), the next 10 of the ranking are
-tried, and so on down the whole database.
+tried, and so on down the whole database; and the lift clears the conveyor's estimated
+rise during the lift and the hold (z motion).
 
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
@@ -74,6 +75,7 @@ METHODS: dict[str, Method] = {
                 ("estimate_now", True),
                 ("hold_check_s", 1.0),
                 ("more_grasps", 9),
+                ("lift_over_rise", True),
             ),
         ),
         Method(
