@@ -128,9 +128,8 @@ def beyond_markdown(c: dict) -> str:
             for method, pts in by_m.items():
                 for x, s, lo, hi, n, gt in pts:
                     g = "–" if gt is None else f"{gt:.2f}"
-                    lines.append(
-                        f"| {robot} | {method} | {x:g} | {s:.3f} [{lo:.2f}, {hi:.2f}] | {g} | {n} |"
-                    )
+                    rate = f"{s:.3f} [{lo:.2f}, {hi:.2f}]"
+                    lines.append(f"| {robot} | {method} | {x:.3g} | {rate} | {g} | {n} |")
         lines.append("")
     return "\n".join(lines)
 
