@@ -229,3 +229,41 @@ def test_retiming_with_the_scene_keeps_the_blend_from_a_moving_arm_free(slab_pro
         np.testing.assert_allclose(checked.velocities[0], v0, atol=1e-12)
         np.testing.assert_allclose(checked.positions[-1], goal, atol=1e-9)
     assert plain_hits >= 1
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+def test_obstacles_keep_their_clearance(robot):
+    """A box beside the arm at home is a collision closer than the static clearance and
+    free beyond it, whatever the arm link and box face involved."""
+    from dyngrasp.bullet import pybullet as p
+    from dyngrasp.planning.scene import STATIC_CLEARANCE_M, PlanningScene
+
+    spec = get_robot(robot)
+    size = np.array([0.05, 0.3, 0.3])
+    for gap, free in ((0.6 * STATIC_CLEARANCE_M, False), (1.6 * STATIC_CLEARANCE_M, True)):
+        scene = PlanningScene(spec)
+        try:
+            c = scene.client
+            links = range(p.getNumJoints(scene.arm, physicsClientId=c))
+            aabbs = [p.getAABB(scene.arm, k, physicsClientId=c) for k in links]
+            lo, hi = min(aabbs, key=lambda b: -b[1][0])
+            centre = np.array([hi[0] + size[0] / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2])
+            # Place a plain copy of the box at the gap (measured), then swap in the obstacle.
+            shape = p.createCollisionShape(
+                p.GEOM_BOX, halfExtents=list(size / 2), physicsClientId=c
+            )
+            probe = p.createMultiBody(0, shape, basePosition=list(centre), physicsClientId=c)
+            for _ in range(3):
+                cps = p.getClosestPoints(scene.arm, probe, 1.0, physicsClientId=c)
+                d = min(cp[8] for cp in cps)
+                centre[0] += gap - d
+                p.resetBasePositionAndOrientation(
+                    probe, list(centre), (0, 0, 0, 1), physicsClientId=c
+                )
+            d = min(cp[8] for cp in p.getClosestPoints(scene.arm, probe, 1.0, physicsClientId=c))
+            p.removeBody(probe, physicsClientId=c)
+            assert abs(d - gap) < 1e-3
+            scene.add_box(centre, (0, 0, 0, 1), size)
+            assert bool(scene.free(spec.home)[0]) is free
+        finally:
+            scene.close()

@@ -24,7 +24,9 @@ Limits: ``max_vel_ratio`` and ``max_acc_ratio`` are the peak ``|qdot_j| / v_j`` 
 ``|qddot_j| / a_j`` over all retimed trajectories, accelerations by differencing the
 240 Hz velocities. Times are wall-clock on whatever else the machine runs (noisy):
 ``check_us`` is the time of one collision check measured alongside, and ``checks_*``
-count the checks per plan, which do not depend on the load.
+count the checks per plan, which do not depend on the load; ``plan_cpu_ms_*`` are the
+same plans' CPU times (process time), which leave out the stalls when the process is
+not running (another process on its core, or the host descheduling the machine).
 When ompl imports, the same problems are solved with ompl's RRT-Connect plus its path
 simplifier over the same collision checker (``ompl_*`` keys); toppra retimes the same
 paths from rest for comparison (``toppra_*`` keys).
@@ -281,6 +283,7 @@ def bench_planning(
     rng = np.random.default_rng(seed)
     sequences = max(6, problems // 10) if sequences is None else sequences
     plan_ms, retime_ms, lengths, motion_s, checks = [], [], [], [], []
+    plan_cpu_ms: list[float] = []
     by_scen: dict[str, list[float]] = {s: [] for s in SCENARIOS}
     ok_scen: dict[str, list[bool]] = {s: [] for s in SCENARIOS}
     used = {"retarget": 0, "tree": 0, "none": 0}
@@ -309,7 +312,9 @@ def bench_planning(
             if goal is None or not scene.free(start)[0]:
                 continue
             feasible += 1
+            cpu0 = time.process_time()
             res = planner.plan(start, goal)
+            plan_cpu_ms.append(1e3 * (time.process_time() - cpu0))
             plan_ms.append(1e3 * res.time_s)
             checks.append(res.checks)
             by_scen[task.scenario].append(1e3 * res.time_s)
@@ -346,6 +351,8 @@ def bench_planning(
         "success_rate": round(solved / max(1, feasible), 4),
         "plan_ms_p50": _pct(plan_ms, 50),
         "plan_ms_p99": _pct(plan_ms, 99),
+        "plan_cpu_ms_p50": _pct(plan_cpu_ms, 50),
+        "plan_cpu_ms_p99": _pct(plan_cpu_ms, 99),
         "retime_ms_p50": _pct(retime_all, 50),
         "retime_ms_p99": _pct(retime_all, 99),
         **{k_: cyc.pop(k_) for k_ in list(cyc) if not k_.startswith("_")},

@@ -3,13 +3,17 @@
 This is the planner's model of the world, not the physics simulation: it holds the robot,
 the floor, the pad and the target at their *estimated or predicted* poses, the obstacles
 and the slab, all static. A configuration is in collision when any robot link penetrates
-another body deeper than ``margin_m``, comes within ``STATIC_CLEARANCE_M`` of an obstacle
-or the slab, or two non-adjacent robot links touch (pairs that
+another body deeper than ``margin_m``, comes within ``STATIC_CLEARANCE_M`` (less
+``margin_m``) of an obstacle or the slab, or two non-adjacent robot links touch (pairs that
 touch at the home configuration, such as a link and its mounting, are allowed, as MoveIt's
 default allowed-collision matrix does).
 
 Checking one configuration costs one ``resetJointStatesMultiDof`` plus one
-``performCollisionDetection`` (about 30 us here); edges are checked at ``EDGE_STEP_RAD``.
+``performCollisionDetection``, about 30 us here. Obstacles and the slab enter the scene
+grown by the clearance (each primitive part of a registry object, or the slab box, is
+enlarged by ``STATIC_CLEARANCE_M`` on every side), so keeping the clearance is one
+contact query rather than a distance query per obstacle (which doubled the cost of a
+check with three obstacles). Edges are checked at ``EDGE_STEP_RAD``.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from dyngrasp.bullet import connect_direct, joint_indices, quiet_stdout
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
 from dyngrasp.objects.models import object_model
+from dyngrasp.objects.registry import get_object
 from dyngrasp.robots import RobotSpec
 
 #: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
@@ -30,6 +35,54 @@ EDGE_STEP_RAD = 0.05
 #: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
 STATIC_CLEARANCE_M = 0.005
 PAD_SIZE = (0.10, 0.10, 0.02)
+
+
+def edge_configurations(
+    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
+) -> np.ndarray:
+    """The configurations (n, dof) checked on the edge a -> b at most ``step_rad`` (rad,
+    max over joints) apart, endpoint ``a`` excluded and ``b`` included, in bisection
+    order (``b``, the midpoint, the quarter points, ...) so a collision is found early.
+
+    With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
+    that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
+    n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
+    m = n * refine
+    order = _bisection_order(m)
+    if refine > 1:
+        order = order[np.mod(order, refine) != 0]
+    s = order / m
+    return a + s[:, None] * (b - a)
+
+
+_ORDER_CACHE: dict[int, np.ndarray] = {}
+
+
+def _bisection_order(n: int) -> np.ndarray:
+    """The indices 1..n in coarse-to-fine order: n first (the far endpoint), then the
+    midpoints of ever finer halvings of [0, n]."""
+    got = _ORDER_CACHE.get(n)
+    if got is not None:
+        return got
+    order = [n]
+    seen = {0, n}
+    queue = [(0, n)]
+    while queue:
+        nxt = []
+        for lo, hi in queue:
+            if hi - lo < 2:
+                continue
+            mid = (lo + hi) // 2
+            if mid not in seen:
+                seen.add(mid)
+                order.append(mid)
+            nxt.append((lo, mid))
+            nxt.append((mid, hi))
+        queue = nxt
+    out = np.array(order, float)
+    if len(_ORDER_CACHE) < 4096:
+        _ORDER_CACHE[n] = out
+    return out
 
 
 @dataclass(frozen=True)
@@ -69,6 +122,7 @@ class PlanningScene:
         self._target_name: str | None = None
         self.checks = 0
         self.statics: list[int] = []
+        self._grown: set[int] = set()
         self.static_clearance_m = STATIC_CLEARANCE_M
         self._allowed: set[tuple[int, int, int]] = set()
         self._learn_allowed_pairs()
@@ -114,21 +168,54 @@ class PlanningScene:
         pos = [0.0, 0.0, -10.0] if position is None else list(map(float, position))
         p.resetBasePositionAndOrientation(self.pad, pos, [0, 0, 0, 1], physicsClientId=self.client)
 
+    def _grown_body(self, pose: Pose, parts: list[tuple[str, tuple, tuple]]) -> int:
+        """A fixed body of primitive ``parts`` (kind, size, offset in the body frame; box
+        full extents or cylinder (radius, height), m) each grown by the static clearance,
+        a superset of every point within the clearance of the part: touching it is
+        coming closer than the clearance, so one contact query replaces a distance query."""
+        c, g = self.client, self.static_clearance_m
+        kinds, half, radius, length = [], [], [], []
+        for kind, size, _ in parts:
+            if kind == "box":
+                kinds.append(p.GEOM_BOX)
+                half.append([0.5 * v + g for v in size])
+                radius.append(0.0)
+                length.append(0.0)
+            else:
+                kinds.append(p.GEOM_CYLINDER)
+                half.append([0.0, 0.0, 0.0])
+                radius.append(size[0] + g)
+                length.append(size[1] + 2.0 * g)
+        shape = p.createCollisionShapeArray(
+            kinds,
+            radii=radius,
+            halfExtents=half,
+            lengths=length,
+            collisionFramePositions=[list(map(float, o)) for _, _, o in parts],
+            physicsClientId=c,
+        )
+        body = p.createMultiBody(
+            0,
+            shape,
+            basePosition=list(map(float, pose.position)),
+            baseOrientation=list(map(float, pose.quat)),
+            physicsClientId=c,
+        )
+        self._grown.add(body)
+        return body
+
     def add_static(self, name: str, pose: Pose) -> None:
         """An obstacle from the registry, fixed at ``pose``."""
-        self.statics.append(self._load(name, pose))
+        if self.object_kind == "primitive":
+            parts = [(q.kind, q.size, q.offset) for q in get_object(name).parts]
+            self.statics.append(self._grown_body(pose, parts))
+        else:
+            self.statics.append(self._load(name, pose))
 
     def add_box(self, centre, quat, size) -> None:
         """A fixed box (the slab): centre (m), quaternion xyzw, full size (m)."""
-        c = self.client
-        shape = p.createCollisionShape(
-            p.GEOM_BOX, halfExtents=[s / 2 for s in size], physicsClientId=c
-        )
-        self.statics.append(
-            p.createMultiBody(
-                0, shape, basePosition=list(centre), baseOrientation=list(quat), physicsClientId=c
-            )
-        )
+        pose = Pose(tuple(map(float, centre)), tuple(map(float, quat)))
+        self.statics.append(self._grown_body(pose, [("box", tuple(size), (0.0, 0.0, 0.0))]))
 
     # ------------------------------------------------------------------ checks
     def _set_q(self, q: np.ndarray) -> None:
@@ -149,31 +236,34 @@ class PlanningScene:
         return any(
             p.getClosestPoints(self.arm, body, self.static_clearance_m, physicsClientId=self.client)
             for body in self.statics
+            if body not in self._grown
         )
+
+    def _exact_free(self, q: np.ndarray, ignore_target: bool) -> bool:
+        self._set_q(q)
+        return not self._colliding(ignore_target)
 
     def free(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
         """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,)."""
         q = np.atleast_2d(q)
-        out = np.empty(len(q), bool)
-        for i, qi in enumerate(q):
-            self._set_q(qi)
-            out[i] = not self._colliding(ignore_target)
+        out = np.array([self._exact_free(qi, ignore_target) for qi in q], bool)
         self.checks += len(q)
         return out
 
+    def all_free(self, q: np.ndarray, ignore_target: bool = False) -> tuple[bool, int]:
+        """(are all configurations ``q`` (N, dof) free, how many were checked): checked in
+        the given order, stopping at the first in collision."""
+        q = np.atleast_2d(q)
+        for i, qi in enumerate(q):
+            if not self._exact_free(qi, ignore_target):
+                self.checks += i + 1
+                return False, i + 1
+        self.checks += len(q)
+        return True, len(q)
+
     def edge_free(self, a: np.ndarray, b: np.ndarray, ignore_target: bool = False) -> bool:
         """Is the straight joint-space segment a -> b collision-free at ``EDGE_STEP_RAD``?"""
-        n = max(2, int(np.ceil(np.max(np.abs(b - a)) / EDGE_STEP_RAD)) + 1)
-        s = np.linspace(0.0, 1.0, n)[:, None]
-        # Check the middle first: a colliding edge is usually found sooner.
-        order = np.argsort(np.abs(s[:, 0] - 0.5))
-        path = (a + s * (b - a))[order]
-        for qi in path:
-            self._set_q(qi)
-            if self._colliding(ignore_target):
-                return False
-        self.checks += n
-        return True
+        return self.all_free(np.vstack([a, edge_configurations(a, b)]), ignore_target)[0]
 
     def path_free(self, path: np.ndarray, ignore_target: bool = False) -> bool:
         """Are all edges of the waypoint path (K, dof) collision-free?"""

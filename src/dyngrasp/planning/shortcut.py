@@ -15,62 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
-
-
-def edge_configurations(
-    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
-) -> np.ndarray:
-    """The configurations (n, dof) checked on the edge a -> b at most ``step_rad`` (rad,
-    max over joints) apart, endpoint ``a`` excluded and ``b`` included, in bisection
-    order (``b``, the midpoint, the quarter points, ...) so a collision is found early.
-
-    With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
-    that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
-    n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
-    m = n * refine
-    order = _bisection_order(m)
-    if refine > 1:
-        order = order[np.mod(order, refine) != 0]
-    s = order / m
-    return a + s[:, None] * (b - a)
-
-
-_ORDER_CACHE: dict[int, np.ndarray] = {}
-
-
-def _bisection_order(n: int) -> np.ndarray:
-    """The indices 1..n in coarse-to-fine order: n first (the far endpoint), then the
-    midpoints of ever finer halvings of [0, n]."""
-    got = _ORDER_CACHE.get(n)
-    if got is not None:
-        return got
-    order = [n]
-    seen = {0, n}
-    queue = [(0, n)]
-    while queue:
-        nxt = []
-        for lo, hi in queue:
-            if hi - lo < 2:
-                continue
-            mid = (lo + hi) // 2
-            if mid not in seen:
-                seen.add(mid)
-                order.append(mid)
-            nxt.append((lo, mid))
-            nxt.append((mid, hi))
-        queue = nxt
-    out = np.array(order, float)
-    if len(_ORDER_CACHE) < 4096:
-        _ORDER_CACHE[n] = out
-    return out
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene, edge_configurations
 
 
 class EdgeChecker:
     """Edge and configuration checks with a count of the configurations checked.
 
-    ``checks`` counts every configuration handed to the scene, including those of
-    edges found in collision (``PlanningScene.checks`` counts only the edges found free).
+    ``checks`` counts every configuration checked through this checker (the scene's own
+    ``checks`` counts those of every caller).
     """
 
     def __init__(
@@ -91,12 +43,11 @@ class EdgeChecker:
         """Is the straight edge a -> b free at ``step_rad``? ``a`` is assumed free (it is
         not checked); ``b`` is checked. ``refine`` > 1 checks only the configurations a
         ``refine`` times finer grid adds (see :func:`edge_configurations`)."""
-        free = self.scene.free
-        for q in edge_configurations(a, b, self.step_rad, refine):
-            self.checks += 1
-            if not free(q, self.ignore_target)[0]:
-                return False
-        return True
+        ok, examined = self.scene.all_free(
+            edge_configurations(a, b, self.step_rad, refine), self.ignore_target
+        )
+        self.checks += examined
+        return ok
 
 
 def path_length(path: np.ndarray) -> float:
