@@ -267,3 +267,22 @@ def test_obstacles_keep_their_clearance(robot):
             assert bool(scene.free(spec.home)[0]) is free
         finally:
             scene.close()
+
+
+def test_the_sphere_filter_leaves_plans_unchanged(slab_problem):
+    """The filter only saves time: the same seed plans the same path with it or without."""
+    from dyngrasp.planning.scene import PlanningScene
+
+    scene, task, motion, t, goal, _ = slab_problem
+    bare = scene_for_task(task, UR5)
+    assert isinstance(bare, PlanningScene)
+    bare.spheres = None
+    try:
+        place_target(bare, task, motion, t)
+        a = SeededPlanner(scene, UR5, rng=4).plan(UR5.home, goal)
+        b = SeededPlanner(bare, UR5, rng=4).plan(UR5.home, goal)
+        assert a.success and b.success
+        np.testing.assert_array_equal(a.path, b.path)
+        assert a.checks == b.checks
+    finally:
+        bare.close()

@@ -8,12 +8,21 @@ another body deeper than ``margin_m``, comes within ``STATIC_CLEARANCE_M`` (less
 touch at the home configuration, such as a link and its mounting, are allowed, as MoveIt's
 default allowed-collision matrix does).
 
-Checking one configuration costs one ``resetJointStatesMultiDof`` plus one
+Checking one configuration exactly costs one ``resetJointStatesMultiDof`` plus one
 ``performCollisionDetection``, about 30 us here. Obstacles and the slab enter the scene
 grown by the clearance (each primitive part of a registry object, or the slab box, is
 enlarged by ``STATIC_CLEARANCE_M`` on every side), so keeping the clearance is one
 contact query rather than a distance query per obstacle (which doubled the cost of a
-check with three obstacles). Edges are checked at ``EDGE_STEP_RAD``.
+check with three obstacles).
+
+Before the exact check, a compiled sphere filter (:mod:`dyngrasp.planning.spheres`,
+about 2 us per configuration) tests spheres covering the robot and spheres inside it
+against the same primitives: covering spheres that clear everything prove a
+configuration free, an inner sphere that penetrates something proves it in collision,
+and only the configurations it cannot decide get the exact check. The answers are the
+exact check's (tests compare them on thousands of configurations); measured in cluttered
+scenes, the filter decides 94-97 % of the free configurations and 79-95 % of the
+colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 """
 
 from __future__ import annotations
@@ -24,10 +33,19 @@ import numpy as np
 
 from dyngrasp.bullet import connect_direct, joint_indices, quiet_stdout
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose
+from dyngrasp.geometry import Pose, quat_to_matrix
 from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
+from dyngrasp.planning.spheres import (
+    SphereFilter,
+    WorldPrimitives,
+    coaxial_joints,
+    height_invariant,
+    rigid_body_index,
+    robot_shapes,
+)
 from dyngrasp.robots import RobotSpec
+from dyngrasp.robots.kinematics import chain, link_frames
 
 #: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
 EDGE_STEP_RAD = 0.05
@@ -35,6 +53,8 @@ EDGE_STEP_RAD = 0.05
 #: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
 STATIC_CLEARANCE_M = 0.005
 PAD_SIZE = (0.10, 0.10, 0.02)
+#: World groups of the sphere filter.
+_PAD, _TARGET, _STATIC, _ROBOT_BASE = 0, 1, 2, 10
 
 
 def edge_configurations(
@@ -94,9 +114,16 @@ class SceneObject:
 
 
 class PlanningScene:
-    """Collision checker for one robot. ``margin_m`` (m) is the penetration tolerated."""
+    """Collision checker for one robot. ``margin_m`` (m) is the penetration tolerated;
+    ``spheres=False`` checks every configuration exactly (no sphere filter)."""
 
-    def __init__(self, robot: RobotSpec, object_kind: str = "primitive", margin_m: float = 0.0):
+    def __init__(
+        self,
+        robot: RobotSpec,
+        object_kind: str = "primitive",
+        margin_m: float = 0.0,
+        spheres: bool = True,
+    ):
         self.robot = robot
         self.object_kind = object_kind
         self.margin = margin_m
@@ -126,6 +153,71 @@ class PlanningScene:
         self.static_clearance_m = STATIC_CLEARANCE_M
         self._allowed: set[tuple[int, int, int]] = set()
         self._learn_allowed_pairs()
+        self._world = WorldPrimitives()
+        self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE), 0.0, _PAD)
+        self.spheres: SphereFilter | None = self._sphere_filter() if spheres else None
+
+    def _sphere_filter(self) -> SphereFilter:
+        """The sphere filter of this robot and scene (:mod:`dyngrasp.planning.spheres`).
+
+        It tests exactly the pairs the exact check tests, minus pairs that cannot change:
+        links of one rigid body; a link whose height never changes against the floor; a
+        cylinder coaxial with the one joint between two bodies (turning the joint turns
+        it into itself). Such pairs stay as they are at home, where the exact check found
+        them apart or allowed them. The base's own shapes (the rigid body before the first
+        moving joint) join the world as exact primitives, tested against the spheres of
+        the links the exact check pairs them with."""
+        c = self.client
+        index = {p.getBodyInfo(self.arm, physicsClientId=c)[0].decode(): -1}
+        parent = {}
+        for j in range(p.getNumJoints(self.arm, physicsClientId=c)):
+            info = p.getJointInfo(self.arm, j, physicsClientId=c)
+            index[info[12].decode()] = j
+            parent[j] = info[16]
+
+        def checked(x: int, y: int) -> bool:
+            return (
+                x != y
+                and parent.get(x) != y
+                and parent.get(y) != x
+                and (self.arm, x, y) not in self._allowed
+            )
+
+        shapes = robot_shapes(self.robot)
+        body_of = rigid_body_index(self.robot)
+        moving = [sh for sh in shapes if body_of[sh.chain_index] > 0]
+        shape_link = np.array([index[sh.link] for sh in moving])
+        frames = link_frames(self.robot, self.robot.home)
+        group_shapes = {}
+        for k, sh in enumerate(x for x in shapes if body_of[x.chain_index] == 0):
+            group = _ROBOT_BASE + k
+            t = frames[sh.chain_index] @ sh.transform
+            if sh.kind == "box":
+                self._world.add_box(t[:3, 3], t[:3, :3], 0.5 * sh.size, 0.0, group)
+            else:
+                self._world.add_cylinder(
+                    t[:3, 3], t[:3, 2], sh.size[0], 0.5 * sh.size[1], 0.0, group
+                )
+            group_shapes[group] = np.array([checked(index[sh.link], i) for i in shape_link])
+        anchor = np.array([sh.chain_index for sh in moving])
+        floor = ~height_invariant(self.robot)[anchor] & np.array(
+            [(self.floor, i, -1) not in self._allowed for i in shape_link], bool
+        )
+        coaxial = coaxial_joints(self.robot, moving)
+        body = body_of[anchor]
+        # The chain joint that starts each rigid body.
+        starts = np.flatnonzero(chain(self.robot).index >= 0)
+        pairs = []
+        for a, b in zip(*np.triu_indices(len(moving), 1), strict=True):
+            ba, bb = body[a], body[b]
+            if ba == bb or not checked(shape_link[a], shape_link[b]):
+                continue
+            if abs(ba - bb) == 1:
+                joint = starts[max(ba, bb) - 1]
+                if joint in coaxial[a] or joint in coaxial[b]:
+                    continue
+            pairs.append((a, b))
+        return SphereFilter(self.robot, moving, floor, pairs, self._world, group_shapes, _TARGET)
 
     # ------------------------------------------------------------------ scene content
     def _learn_allowed_pairs(self) -> None:
@@ -162,11 +254,37 @@ class PlanningScene:
         p.resetBasePositionAndOrientation(
             self.target, list(pose.position), list(pose.quat), physicsClientId=self.client
         )
+        self._world.remove(_TARGET)
+        self._add_primitives(name, pose, 0.0, _TARGET)
+
+    def _add_primitives(self, name: str, pose: Pose, grow: float, group: int) -> None:
+        """The object's primitive parts (a mesh object: its bounding box) at ``pose``,
+        grown by ``grow`` (m) on every side as the exact check's bodies are, into the
+        sphere filter's world."""
+        rot = quat_to_matrix(np.asarray(pose.quat, float))
+        pos = np.asarray(pose.position, float)
+        if self.object_kind != "primitive":
+            m = object_model(name, self.object_kind)
+            lo, hi = np.array(m.lower), np.array(m.upper)
+            centre = pos + rot @ (0.5 * (lo + hi))
+            self._world.add_box(centre, rot, 0.5 * (hi - lo) + grow, 0.0, group)
+            return
+        for part in get_object(name).parts:
+            centre = pos + rot @ np.asarray(part.offset, float)
+            if part.kind == "box":
+                half = 0.5 * np.asarray(part.size) + grow
+                self._world.add_box(centre, rot, half, 0.0, group)
+            else:
+                radius, height = part.size
+                self._world.add_cylinder(
+                    centre, rot[:, 2], radius + grow, 0.5 * height + grow, 0.0, group
+                )
 
     def set_pad(self, position: np.ndarray | None) -> None:
         """Place the pad centre at ``position`` (m); None removes it."""
         pos = [0.0, 0.0, -10.0] if position is None else list(map(float, position))
         p.resetBasePositionAndOrientation(self.pad, pos, [0, 0, 0, 1], physicsClientId=self.client)
+        self._world.move_box(_PAD, np.array(pos))
 
     def _grown_body(self, pose: Pose, parts: list[tuple[str, tuple, tuple]]) -> int:
         """A fixed body of primitive ``parts`` (kind, size, offset in the body frame; box
@@ -211,11 +329,15 @@ class PlanningScene:
             self.statics.append(self._grown_body(pose, parts))
         else:
             self.statics.append(self._load(name, pose))
+        self._add_primitives(name, pose, self.static_clearance_m, _STATIC)
 
     def add_box(self, centre, quat, size) -> None:
         """A fixed box (the slab): centre (m), quaternion xyzw, full size (m)."""
         pose = Pose(tuple(map(float, centre)), tuple(map(float, quat)))
         self.statics.append(self._grown_body(pose, [("box", tuple(size), (0.0, 0.0, 0.0))]))
+        rot = quat_to_matrix(np.asarray(quat, float))
+        half = 0.5 * np.asarray(size, float) + self.static_clearance_m
+        self._world.add_box(np.asarray(centre, float), rot, half, 0.0, _STATIC)
 
     # ------------------------------------------------------------------ checks
     def _set_q(self, q: np.ndarray) -> None:
@@ -243,23 +365,42 @@ class PlanningScene:
         self._set_q(q)
         return not self._colliding(ignore_target)
 
+    def status(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
+        """Per configuration of ``q`` (N, dof): 1 the sphere filter proves it free, -1 in
+        collision, 0 neither (all 0 without the filter)."""
+        if self.spheres is None:
+            return np.zeros(len(q), np.int8)
+        return self.spheres.status(q, ignore_target, self.margin)
+
     def free(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
         """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,)."""
         q = np.atleast_2d(q)
-        out = np.array([self._exact_free(qi, ignore_target) for qi in q], bool)
+        st = self.status(q, ignore_target)
+        out = st > 0
+        for i in np.flatnonzero(st == 0):
+            out[i] = self._exact_free(q[i], ignore_target)
         self.checks += len(q)
         return out
 
     def all_free(self, q: np.ndarray, ignore_target: bool = False) -> tuple[bool, int]:
         """(are all configurations ``q`` (N, dof) free, how many were checked): checked in
-        the given order, stopping at the first in collision."""
-        q = np.atleast_2d(q)
-        for i, qi in enumerate(q):
-            if not self._exact_free(qi, ignore_target):
+        the given order, stopping at the first in collision; the sphere filter's verdicts
+        stand, the rest get the exact check."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        n = len(q)
+        i = 0
+        while i < n:
+            st = 0
+            if self.spheres is not None:
+                i, st = self.spheres.first_unproven(q, i, ignore_target, self.margin)
+                if i == n:
+                    break
+            if st < 0 or not self._exact_free(q[i], ignore_target):
                 self.checks += i + 1
                 return False, i + 1
-        self.checks += len(q)
-        return True, len(q)
+            i += 1
+        self.checks += n
+        return True, n
 
     def edge_free(self, a: np.ndarray, b: np.ndarray, ignore_target: bool = False) -> bool:
         """Is the straight joint-space segment a -> b collision-free at ``EDGE_STEP_RAD``?"""

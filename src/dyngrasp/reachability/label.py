@@ -65,7 +65,9 @@ class Labeller:
 
         self.spec = spec
         self.settings = settings or IKSettings()
-        self.scene = scene if scene is not None else PlanningScene(spec)
+        # Pruning reads the exact check's contacts after each failed check, so every
+        # check must be exact: no sphere filter.
+        self.scene = scene if scene is not None else PlanningScene(spec, spheres=False)
         self.sign = roll_sign(spec)
         self.analytic = spec.ur_dh is not None
         self._fixed_links = self._links_not_turned_by_roll()

@@ -1,0 +1,106 @@
+"""The sphere filter of the planning scene: its covering and inner spheres, and that its
+verdicts agree with the exact check wherever it gives one."""
+
+import numpy as np
+import pytest
+
+from dyngrasp.geometry import Pose, yaw_quat
+from dyngrasp.planning.scene import PlanningScene
+from dyngrasp.planning.spheres import cover_box, cover_cylinder, inscribed
+from dyngrasp.robots import get_robot
+
+
+def _points_in(kind, size, n, rng):
+    if kind == "box":
+        return (rng.random((n, 3)) - 0.5) * np.asarray(size)
+    r, length = size
+    rho = r * np.sqrt(rng.random(n))
+    phi = rng.uniform(0, 2 * np.pi, n)
+    z = (rng.random(n) - 0.5) * length
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+
+
+def _inside(kind, size, pts, tol=1e-12):
+    if kind == "box":
+        return np.all(np.abs(pts) <= 0.5 * np.asarray(size) + tol, axis=1)
+    r, length = size
+    return (np.hypot(pts[:, 0], pts[:, 1]) <= r + tol) & (np.abs(pts[:, 2]) <= length / 2 + tol)
+
+
+SHAPES = [
+    ("cylinder", (0.05, 0.5)),
+    ("cylinder", (0.04, 0.03)),  # flat: shorter than its radius
+    ("cylinder", (0.075, 0.025)),  # flatter than half its radius
+    ("box", (0.065, 0.09, 0.093)),
+    ("box", (0.022, 0.008, 0.0375)),
+]
+
+
+@pytest.mark.parametrize("kind,size", SHAPES)
+def test_covering_spheres_contain_the_shape(kind, size):
+    rng = np.random.default_rng(0)
+    pts = _points_in(kind, size, 5000, rng)
+    centres, radii = cover_box(size) if kind == "box" else cover_cylinder(*size)
+    d = np.linalg.norm(pts[:, None, :] - centres[None], axis=2)
+    assert np.all(np.any(d <= radii[None], axis=1))
+
+
+@pytest.mark.parametrize("kind,size", SHAPES)
+def test_inner_spheres_lie_inside_the_shape(kind, size):
+    rng = np.random.default_rng(1)
+    centres, radii = inscribed(kind, size)
+    # Points on each sphere's surface must be inside the shape.
+    u = rng.normal(size=(400, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    for c, r in zip(centres, radii, strict=True):
+        assert np.all(_inside(kind, size, c + r * u))
+
+
+def _cluttered(spec, **kw):
+    scene = PlanningScene(spec, **kw)
+    scene.add_static("power_drill", Pose((0.45, 0.3, 0.094), tuple(yaw_quat(0.3))))
+    scene.add_static("tomato_soup_can", Pose((0.3, -0.4, 0.051)))
+    scene.add_box((0.5, 0.0, 0.5), (0, 0, 0, 1), (0.6, 0.3, 0.02))
+    scene.set_target("mustard_bottle", Pose((0.5, -0.1, 0.14), tuple(yaw_quat(1.0))))
+    scene.set_pad(np.array([0.5, -0.1, 0.03]))
+    return scene
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+@pytest.mark.parametrize("ignore_target", [False, True])
+def test_sphere_verdicts_agree_with_the_exact_check(robot, ignore_target):
+    """Proven free is free and proven in collision is in collision, exactly; and the
+    filter decides most configurations, free and colliding alike."""
+    spec = get_robot(robot)
+    rng = np.random.default_rng(2)
+    n = 3000
+    q = np.clip(spec.home + rng.normal(0.0, 0.6, (n, spec.dof)), spec.lower, spec.upper)
+    fast, exact = _cluttered(spec), _cluttered(spec, spheres=False)
+    try:
+        st = fast.status(q, ignore_target)
+        free = exact.free(q, ignore_target)
+        assert not np.any((st > 0) & ~free)
+        assert not np.any((st < 0) & free)
+        assert np.mean(st[free] > 0) > 0.8
+        assert np.mean(st[~free] < 0) > 0.5
+        np.testing.assert_array_equal(fast.free(q, ignore_target), free)
+    finally:
+        fast.close()
+        exact.close()
+
+
+def test_a_tolerated_penetration_is_not_proven_a_collision():
+    """With a margin, the inner spheres prove only penetrations deeper than it."""
+    spec = get_robot("ur5")
+    rng = np.random.default_rng(3)
+    q = np.clip(spec.home + rng.normal(0.0, 0.6, (1500, spec.dof)), spec.lower, spec.upper)
+    fast = _cluttered(spec, margin_m=0.01)
+    exact = _cluttered(spec, spheres=False, margin_m=0.01)
+    try:
+        st = fast.status(q)
+        free = exact.free(q)
+        assert not np.any((st < 0) & free)
+        assert not np.any((st > 0) & ~free)
+    finally:
+        fast.close()
+        exact.close()
