@@ -25,8 +25,9 @@ Limits: ``max_vel_ratio`` and ``max_acc_ratio`` are the peak ``|qdot_j| / v_j`` 
 240 Hz velocities. Times are wall-clock on whatever else the machine runs (noisy):
 ``check_us`` is the time of one collision check measured alongside, and ``checks_*``
 count the checks per plan, which do not depend on the load; ``plan_cpu_ms_*`` are the
-same plans' CPU times (process time), which leave out the stalls when the process is
-not running (another process on its core, or the host descheduling the machine).
+same plans' CPU times (of the planning thread), which leave out the stalls when the
+process is not running (another process on its core, or the host descheduling the
+machine).
 When ompl imports, the same problems are solved with ompl's RRT-Connect plus its path
 simplifier over the same collision checker (``ompl_*`` keys); toppra retimes the same
 paths from rest for comparison (``toppra_*`` keys).
@@ -312,9 +313,9 @@ def bench_planning(
             if goal is None or not scene.free(start)[0]:
                 continue
             feasible += 1
-            cpu0 = time.process_time()
+            cpu0 = time.thread_time()
             res = planner.plan(start, goal)
-            plan_cpu_ms.append(1e3 * (time.process_time() - cpu0))
+            plan_cpu_ms.append(1e3 * (time.thread_time() - cpu0))
             plan_ms.append(1e3 * res.time_s)
             checks.append(res.checks)
             by_scen[task.scenario].append(1e3 * res.time_s)
