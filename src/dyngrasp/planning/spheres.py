@@ -98,7 +98,7 @@ def cover_box(size, cell: float = BOX_CELL_M):
     return grid, np.full(len(grid), float(0.5 * np.linalg.norm(step)))
 
 
-def inscribed(kind: str, size, per_axis: int = 8):
+def inscribed(kind: str, size, per_axis: int = 4):
     """Centres (n, 3) and radii (n,) of spheres inside a shape (``kind`` "box" with full
     extents ``size``, or "cylinder" with ``size`` = (radius, length along z); m, centred
     at the origin): spheres of the largest radius that fits, along the shape's long
