@@ -57,22 +57,39 @@ PAD_SIZE = (0.10, 0.10, 0.02)
 _PAD, _TARGET, _STATIC, _ROBOT_BASE = 0, 1, 2, 10
 
 
-def edge_configurations(
-    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
-) -> np.ndarray:
-    """The configurations (n, dof) checked on the edge a -> b at most ``step_rad`` (rad,
-    max over joints) apart, endpoint ``a`` excluded and ``b`` included, in bisection
-    order (``b``, the midpoint, the quarter points, ...) so a collision is found early.
+def edge_fractions(a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1):
+    """The fractions f (n,) of the configurations ``a + f (b - a)`` checked on the edge
+    a -> b at most ``step_rad`` (rad, max over joints) apart, endpoint ``a`` excluded and
+    ``b`` included, in bisection order (``b``, the midpoint, the quarter points, ...) so
+    a collision is found early.
 
     With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
     that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
     n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
-    m = n * refine
-    order = _bisection_order(m)
-    if refine > 1:
-        order = order[np.mod(order, refine) != 0]
-    s = order / m
+    return _fractions(n * refine, refine)
+
+
+def edge_configurations(
+    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
+) -> np.ndarray:
+    """The configurations (n, dof) of :func:`edge_fractions`."""
+    s = edge_fractions(a, b, step_rad, refine)
     return a + s[:, None] * (b - a)
+
+
+_FRACTIONS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _fractions(m: int, refine: int) -> np.ndarray:
+    got = _FRACTIONS.get((m, refine))
+    if got is None:
+        order = _bisection_order(m)
+        if refine > 1:
+            order = order[np.mod(order, refine) != 0]
+        got = np.ascontiguousarray(order / m)
+        if len(_FRACTIONS) < 4096:
+            _FRACTIONS[(m, refine)] = got
+    return got
 
 
 _ORDER_CACHE: dict[int, np.ndarray] = {}
@@ -396,6 +413,36 @@ class PlanningScene:
                 if i == n:
                     break
             if st < 0 or not self._exact_free(q[i], ignore_target):
+                self.checks += i + 1
+                return False, i + 1
+            i += 1
+        self.checks += n
+        return True, n
+
+    def edge_all_free(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        step_rad: float = EDGE_STEP_RAD,
+        refine: int = 1,
+        ignore_target: bool = False,
+    ) -> tuple[bool, int]:
+        """:meth:`all_free` over the configurations of :func:`edge_fractions` (``a``
+        itself not checked), without building them unless the exact check needs one."""
+        a = np.ascontiguousarray(a, dtype=float)
+        b = np.ascontiguousarray(b, dtype=float)
+        fractions = edge_fractions(a, b, step_rad, refine)
+        n = len(fractions)
+        i = 0
+        while i < n:
+            st = 0
+            if self.spheres is not None:
+                i, st = self.spheres.edge_first_unproven(
+                    a, b, fractions, i, ignore_target, self.margin
+                )
+                if i == n:
+                    break
+            if st < 0 or not self._exact_free(a + fractions[i] * (b - a), ignore_target):
                 self.checks += i + 1
                 return False, i + 1
             i += 1

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene, edge_configurations
+from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 
 
 class EdgeChecker:
@@ -42,10 +42,8 @@ class EdgeChecker:
     def edge_free(self, a: np.ndarray, b: np.ndarray, refine: int = 1) -> bool:
         """Is the straight edge a -> b free at ``step_rad``? ``a`` is assumed free (it is
         not checked); ``b`` is checked. ``refine`` > 1 checks only the configurations a
-        ``refine`` times finer grid adds (see :func:`edge_configurations`)."""
-        ok, examined = self.scene.all_free(
-            edge_configurations(a, b, self.step_rad, refine), self.ignore_target
-        )
+        ``refine`` times finer grid adds (see :func:`~dyngrasp.planning.scene.edge_fractions`)."""
+        ok, examined = self.scene.edge_all_free(a, b, self.step_rad, refine, self.ignore_target)
         self.checks += examined
         return ok
 

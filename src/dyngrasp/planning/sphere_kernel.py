@@ -267,3 +267,31 @@ def first_unproven(
         if st != 1:
             return i, st
     return q.shape[0], 1
+
+
+@njit(cache=True)
+def edge_first_unproven(
+    a, b, fractions, start, terms, index, prismatic, link, centre, radius, floor, first,
+    bound, in_link, in_centre, in_radius, in_first,
+    box, box_tested, cyl, cyl_tested, pairs, slack,
+):  # fmt: skip
+    """:func:`first_unproven` over the configurations ``a + f (b - a)`` of the edge a -> b,
+    ``f`` running through ``fractions`` from index ``start``: (i, status), or
+    (len(fractions), 1) if all the rest are proven free."""
+    frames = np.empty((terms.shape[0] + 1, 4, 4))
+    c = np.empty((centre.shape[0], 3))
+    bc = np.empty((bound.shape[0], 3))
+    ci = np.empty((in_centre.shape[0], 3))
+    q = np.empty(a.shape[0])
+    for i in range(start, fractions.shape[0]):
+        f = fractions[i]
+        for j in range(a.shape[0]):
+            q[j] = a[j] + f * (b[j] - a[j])
+        st = _status(
+            q, terms, index, prismatic, link, centre, radius, floor, first, bound,
+            in_link, in_centre, in_radius, in_first,
+            box, box_tested, cyl, cyl_tested, pairs, slack, frames, c, bc, ci,
+        )  # fmt: skip
+        if st != 1:
+            return i, st
+    return fractions.shape[0], 1

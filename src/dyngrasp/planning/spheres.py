@@ -364,6 +364,7 @@ class SphereFilter:
             bound[h] = [*mid, reach.max()]
         self._status = sphere_kernel.status
         self._first = sphere_kernel.first_unproven
+        self._edge = sphere_kernel.edge_first_unproven
         self._robot = (
             np.ascontiguousarray(c.terms),
             np.asarray(c.index, np.int64),
@@ -387,6 +388,11 @@ class SphereFilter:
         self.skip_group = skip_group
         self._packed: dict[bool, tuple] = {}
         self._state = None
+        # Compile (or load from numba's cache) now, not inside the first timed plan.
+        q = np.zeros((1, spec.dof))
+        self.status(q, False, 0.0)
+        self.first_unproven(q, 0, False, 0.0)
+        self.edge_first_unproven(q[0], q[0], np.ones(1), 0, False, 0.0)
 
     def _pack(self, ignore_target: bool) -> tuple:
         w = self.world.arrays()
@@ -435,4 +441,13 @@ class SphereFilter:
         ``start`` on that is not proven free; (N, 1) if all the rest are."""
         slack = margin_m + CONTACT_TOLERANCE_M
         i, st = self._first(q, start, *self._robot, *self._pack(ignore_target), slack)
+        return int(i), int(st)
+
+    def edge_first_unproven(
+        self, a, b, fractions, start: int, ignore_target: bool, margin_m: float
+    ) -> tuple[int, int]:
+        """:meth:`first_unproven` over the edge configurations ``a + f (b - a)`` for ``f``
+        in ``fractions`` (float64, C-contiguous; ``a``, ``b`` likewise)."""
+        slack = margin_m + CONTACT_TOLERANCE_M
+        i, st = self._edge(a, b, fractions, start, *self._robot, *self._pack(ignore_target), slack)
         return int(i), int(st)
