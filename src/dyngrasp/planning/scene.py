@@ -399,26 +399,6 @@ class PlanningScene:
         self.checks += len(q)
         return out
 
-    def all_free(self, q: np.ndarray, ignore_target: bool = False) -> tuple[bool, int]:
-        """(are all configurations ``q`` (N, dof) free, how many were checked): checked in
-        the given order, stopping at the first in collision; the sphere filter's verdicts
-        stand, the rest get the exact check."""
-        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
-        n = len(q)
-        i = 0
-        while i < n:
-            st = 0
-            if self.spheres is not None:
-                i, st = self.spheres.first_unproven(q, i, ignore_target, self.margin)
-                if i == n:
-                    break
-            if st < 0 or not self._exact_free(q[i], ignore_target):
-                self.checks += i + 1
-                return False, i + 1
-            i += 1
-        self.checks += n
-        return True, n
-
     def edge_all_free(
         self,
         a: np.ndarray,
@@ -427,8 +407,10 @@ class PlanningScene:
         refine: int = 1,
         ignore_target: bool = False,
     ) -> tuple[bool, int]:
-        """:meth:`all_free` over the configurations of :func:`edge_fractions` (``a``
-        itself not checked), without building them unless the exact check needs one."""
+        """(are all configurations of :func:`edge_fractions` free, how many were checked),
+        ``a`` itself not checked: in bisection order, stopping at the first in collision;
+        the sphere filter's verdicts stand, the rest get the exact check (the
+        configurations are built only for it)."""
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
         fractions = edge_fractions(a, b, step_rad, refine)
@@ -451,7 +433,10 @@ class PlanningScene:
 
     def edge_free(self, a: np.ndarray, b: np.ndarray, ignore_target: bool = False) -> bool:
         """Is the straight joint-space segment a -> b collision-free at ``EDGE_STEP_RAD``?"""
-        return self.all_free(np.vstack([a, edge_configurations(a, b)]), ignore_target)[0]
+        return (
+            bool(self.free(a, ignore_target)[0])
+            and self.edge_all_free(a, b, ignore_target=ignore_target)[0]
+        )
 
     def path_free(self, path: np.ndarray, ignore_target: bool = False) -> bool:
         """Are all edges of the waypoint path (K, dof) collision-free?"""

@@ -246,38 +246,15 @@ def status(
 
 
 @njit(cache=True)
-def first_unproven(
-    q, start, terms, index, prismatic, link, centre, radius, floor, first, bound,
-    in_link, in_centre, in_radius, in_first,
-    box, box_tested, cyl, cyl_tested, pairs, slack,
-):  # fmt: skip
-    """(i, status): the first configuration of ``q`` (N, dof) from ``start`` on that the
-    spheres do not prove free, and its status (-1 proven in collision, 0 unknown); (N, 1)
-    if they prove all the rest free."""
-    frames = np.empty((terms.shape[0] + 1, 4, 4))
-    c = np.empty((centre.shape[0], 3))
-    bc = np.empty((bound.shape[0], 3))
-    ci = np.empty((in_centre.shape[0], 3))
-    for i in range(start, q.shape[0]):
-        st = _status(
-            q[i], terms, index, prismatic, link, centre, radius, floor, first, bound,
-            in_link, in_centre, in_radius, in_first,
-            box, box_tested, cyl, cyl_tested, pairs, slack, frames, c, bc, ci,
-        )  # fmt: skip
-        if st != 1:
-            return i, st
-    return q.shape[0], 1
-
-
-@njit(cache=True)
 def edge_first_unproven(
     a, b, fractions, start, terms, index, prismatic, link, centre, radius, floor, first,
     bound, in_link, in_centre, in_radius, in_first,
     box, box_tested, cyl, cyl_tested, pairs, slack,
 ):  # fmt: skip
-    """:func:`first_unproven` over the configurations ``a + f (b - a)`` of the edge a -> b,
-    ``f`` running through ``fractions`` from index ``start``: (i, status), or
-    (len(fractions), 1) if all the rest are proven free."""
+    """(i, status): the first configuration ``a + f (b - a)`` of the edge a -> b, ``f``
+    running through ``fractions`` from index ``start``, that the spheres do not prove
+    free, and its status (-1 proven in collision, 0 unknown); (len(fractions), 1) if
+    they prove all the rest free."""
     frames = np.empty((terms.shape[0] + 1, 4, 4))
     c = np.empty((centre.shape[0], 3))
     bc = np.empty((bound.shape[0], 3))

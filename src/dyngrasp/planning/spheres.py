@@ -363,7 +363,6 @@ class SphereFilter:
             reach = np.linalg.norm(outer.centre[sl] - mid, axis=1) + radius[sl]
             bound[h] = [*mid, reach.max()]
         self._status = sphere_kernel.status
-        self._first = sphere_kernel.first_unproven
         self._edge = sphere_kernel.edge_first_unproven
         self._robot = (
             np.ascontiguousarray(c.terms),
@@ -391,7 +390,6 @@ class SphereFilter:
         # Compile (or load from numba's cache) now, not inside the first timed plan.
         q = np.zeros((1, spec.dof))
         self.status(q, False, 0.0)
-        self.first_unproven(q, 0, False, 0.0)
         self.edge_first_unproven(q[0], q[0], np.ones(1), 0, False, 0.0)
 
     def _pack(self, ignore_target: bool) -> tuple:
@@ -434,20 +432,12 @@ class SphereFilter:
         slack = margin_m + CONTACT_TOLERANCE_M
         return self._status(q, *self._robot, *self._pack(ignore_target), slack)
 
-    def first_unproven(
-        self, q: np.ndarray, start: int, ignore_target: bool, margin_m: float
-    ) -> tuple[int, int]:
-        """(i, status) of the first configuration of ``q`` (N, dof, C-contiguous) from
-        ``start`` on that is not proven free; (N, 1) if all the rest are."""
-        slack = margin_m + CONTACT_TOLERANCE_M
-        i, st = self._first(q, start, *self._robot, *self._pack(ignore_target), slack)
-        return int(i), int(st)
-
     def edge_first_unproven(
         self, a, b, fractions, start: int, ignore_target: bool, margin_m: float
     ) -> tuple[int, int]:
-        """:meth:`first_unproven` over the edge configurations ``a + f (b - a)`` for ``f``
-        in ``fractions`` (float64, C-contiguous; ``a``, ``b`` likewise)."""
+        """(i, status) of the first edge configuration ``a + f (b - a)``, ``f`` running
+        through ``fractions`` (float64, C-contiguous; ``a``, ``b`` likewise) from index
+        ``start``, that is not proven free; (len(fractions), 1) if all the rest are."""
         slack = margin_m + CONTACT_TOLERANCE_M
         i, st = self._edge(a, b, fractions, start, *self._robot, *self._pack(ignore_target), slack)
         return int(i), int(st)
