@@ -104,3 +104,52 @@ def test_a_tolerated_penetration_is_not_proven_a_collision():
     finally:
         fast.close()
         exact.close()
+
+
+def test_bisection_order_is_coarse_to_fine_permutation():
+    from dyngrasp.planning.kernels import bisection_order
+
+    for n in range(1, 70):
+        order = bisection_order(n)
+        assert sorted(order.tolist()) == list(range(1, n + 1))
+        assert order[0] == n
+        if n >= 2:
+            assert order[1] == n // 2
+        # Each index comes after the coarser midpoints that bracket it.
+        pos = {int(k): i for i, k in enumerate(order)}
+        for k in range(1, n):
+            lo, hi = 0, n
+            while True:
+                mid = (lo + hi) // 2
+                if mid == k:
+                    break
+                assert pos[mid] < pos[k]
+                lo, hi = (lo, mid) if k < mid else (mid, hi)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+@pytest.mark.parametrize("spheres", [True, False])
+def test_compiled_edge_check_matches_its_configurations(robot, spheres):
+    """The compiled edge check says free exactly when every configuration of
+    ``edge_configurations`` is, and in collision after checking up to the first that is
+    not (bisection order), with or without the sphere filter."""
+    from dyngrasp.planning.scene import edge_configurations
+
+    spec = get_robot(robot)
+    rng = np.random.default_rng(3)
+    scene = _cluttered(spec, spheres=spheres)
+    try:
+        seen = {True: 0, False: 0}
+        for _ in range(150):
+            a = np.clip(spec.home + rng.normal(0.0, 0.5, spec.dof), spec.lower, spec.upper)
+            b = np.clip(a + rng.normal(0.0, 0.4, spec.dof), spec.lower, spec.upper)
+            for refine in (1, 2):
+                q = edge_configurations(a, b, refine=refine)
+                flags = scene.free(q)
+                ok, checked = scene.edge_all_free(a, b, refine=refine)
+                assert ok == bool(flags.all())
+                assert checked == (len(q) if ok else int(np.argmin(flags)) + 1)
+                seen[ok] += 1
+        assert min(seen.values()) > 20
+    finally:
+        scene.close()

@@ -20,6 +20,11 @@ spaced in arc length. ``seeded_*``/``unseeded_*`` keys count the cycles whose st
 edge start -> goal was blocked (where seeding can make a difference: elsewhere both modes
 return that edge); ``*_all`` keys count every cycle.
 
+Per cycle: ``plan_retime_ms_*`` is each problem's planning plus retiming time (planning
+alone when it failed), the cost of one replanning cycle; ``*_cycle_plan_retime_ms_p99``
+the same over the moving-goal cycles (retimed from the current velocity, the blend
+collision-checked).
+
 Limits: ``max_vel_ratio`` and ``max_acc_ratio`` are the peak ``|qdot_j| / v_j`` and
 ``|qddot_j| / a_j`` over all retimed trajectories, accelerations by differencing the
 240 Hz velocities. Times are wall-clock on whatever else the machine runs (noisy):
@@ -285,6 +290,7 @@ def bench_planning(
     sequences = max(6, problems // 10) if sequences is None else sequences
     plan_ms, retime_ms, lengths, motion_s, checks = [], [], [], [], []
     plan_cpu_ms: list[float] = []
+    plan_retime_ms: list[float] = []
     by_scen: dict[str, list[float]] = {s: [] for s in SCENARIOS}
     ok_scen: dict[str, list[bool]] = {s: [] for s in SCENARIOS}
     used = {"retarget": 0, "tree": 0, "none": 0}
@@ -324,11 +330,13 @@ def bench_planning(
             if ompl_solve is not None:
                 ompl_runs.append(ompl_solve(start, goal, planner.max_time_s))
             if not res.success:
+                plan_retime_ms.append(plan_ms[-1])
                 continue
             solved += 1
             t0 = time.perf_counter()
             traj = retime_path(0.0, res.path, np.zeros(spec.dof), spec)
             retime_ms.append(1e3 * (time.perf_counter() - t0))
+            plan_retime_ms.append(plan_ms[-1] + retime_ms[-1])
             v, a = limit_ratios(traj, spec)
             vel_ratio, acc_ratio = max(vel_ratio, v), max(acc_ratio, a)
             lengths.append(path_length(res.path))
@@ -356,6 +364,8 @@ def bench_planning(
         "plan_cpu_ms_p99": _pct(plan_cpu_ms, 99),
         "retime_ms_p50": _pct(retime_all, 50),
         "retime_ms_p99": _pct(retime_all, 99),
+        "plan_retime_ms_p50": _pct(plan_retime_ms, 50),
+        "plan_retime_ms_p99": _pct(plan_retime_ms, 99),
         **{k_: cyc.pop(k_) for k_ in list(cyc) if not k_.startswith("_")},
         "max_vel_ratio": round(vel_ratio, 6),
         "max_acc_ratio": round(acc_ratio, 6),
@@ -405,7 +415,7 @@ def _cycles(spec: RobotSpec, sequences: int, seed: int) -> dict:
     """Seeded vs unseeded planning over moving-goal sequences (see the module doc)."""
 
     def fresh():
-        keys = ("ms", "change", "ok", "ms_all", "change_all", "ok_all", "traj_free")
+        keys = ("ms", "change", "ok", "ms_all", "change_all", "ok_all", "traj_free", "total")
         return {k: [] for k in keys}
 
     stats = {True: fresh(), False: fresh()}
@@ -460,10 +470,13 @@ def _cycles(spec: RobotSpec, sequences: int, seed: int) -> dict:
                         t0 = time.perf_counter()
                         traj = retime_path(0.0, res.path, v, spec, scene=scene)
                         retime_ms.append(1e3 * (time.perf_counter() - t0))
+                        st["total"].append(1e3 * res.time_s + retime_ms[-1])
                         st["traj_free"].append(trajectory_free(scene, traj))
                         vr, ar = limit_ratios(traj, spec)
                         vel_ratio, acc_ratio = max(vel_ratio, vr), max(acc_ratio, ar)
                         prev_path, prev_goal = res.path, goal
+                    else:
+                        st["total"].append(1e3 * res.time_s)
                 if traj is None:
                     continue
                 q, v = traj.sample(CYCLE_DT_S)
@@ -492,6 +505,8 @@ def _cycles(spec: RobotSpec, sequences: int, seed: int) -> dict:
         "sequences": n,
         "sequences_skipped_home_in_collision": skipped,
         "seeded_used_cycles": used,
+        "seeded_cycle_plan_retime_ms_p99": _pct(s["total"], 99),
+        "unseeded_cycle_plan_retime_ms_p99": _pct(u["total"], 99),
         "cycle_retime_ms_p50": _pct(retime_ms, 50),
         "cycle_retime_ms_p99": _pct(retime_ms, 99),
         "cycle_trajectory_free": _mean(s["traj_free"] + u["traj_free"]),

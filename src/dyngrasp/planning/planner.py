@@ -45,13 +45,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dyngrasp.planning import kernels
 from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 from dyngrasp.planning.shortcut import EdgeChecker, shortcut
 from dyngrasp.robots import RobotSpec
 
-_TRAPPED, _ADVANCED, _REACHED = 0, 1, 2
 #: A returned path is re-checked on a grid this many times finer than its edges were.
 VALIDATE_REFINE = 2
+#: Largest distance (rad, Euclidean) between a tree node and its parent. Measured on the
+#: 200 problems of ``dyngrasp bench planning`` (configurations checked, which do not
+#: depend on the machine): 0.5 against 1.0 cut the Mico's 99th percentile from 4956 to
+#: 1966 and its total by 27 %, and left the UR5's about as they were (873 vs 934); 0.3,
+#: 0.4, 0.6, 0.75, 1.5 and 2.0 were no better.
+TREE_STEP_RAD = 0.5
 
 
 @dataclass(frozen=True)
@@ -72,36 +78,6 @@ class PlanResult:
         return self.path is not None
 
 
-class _Tree:
-    """Nodes (n, dof) with parent indices (-1 at roots)."""
-
-    def __init__(self, dof: int, capacity: int = 256) -> None:
-        self.q = np.empty((capacity, dof))
-        self.parent = np.empty(capacity, np.int64)
-        self.n = 0
-
-    def add(self, q: np.ndarray, parent: int) -> int:
-        if self.n == len(self.q):
-            self.q = np.concatenate([self.q, np.empty_like(self.q)])
-            self.parent = np.concatenate([self.parent, np.empty_like(self.parent)])
-        self.q[self.n] = q
-        self.parent[self.n] = parent
-        self.n += 1
-        return self.n - 1
-
-    def nearest(self, q: np.ndarray) -> int:
-        d = self.q[: self.n] - q
-        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
-
-    def branch(self, i: int) -> list[np.ndarray]:
-        """Configurations from node ``i`` up to its root."""
-        out = []
-        while i >= 0:
-            out.append(self.q[i])
-            i = int(self.parent[i])
-        return out
-
-
 class SeededPlanner:
     """Seeded RRT-Connect over ``scene`` for ``robot``.
 
@@ -120,7 +96,7 @@ class SeededPlanner:
         rng: np.random.Generator | int | None = None,
         max_time_s: float = 0.25,
         max_iters: int = 3000,
-        step_rad: float = 1.0,
+        step_rad: float = TREE_STEP_RAD,
         shortcut_iters: int = 8,
         edge_step_rad: float = EDGE_STEP_RAD,
         seeding: bool = True,
@@ -269,60 +245,24 @@ class SeededPlanner:
         targets: list[np.ndarray],
         seed: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, int]:
-        """Bidirectional RRT-Connect from trees initialised as the chains (each a list
-        of configurations joined by free edges, rooted at start / goal); ``targets`` are
-        sampled first, in order. Returns (path or None, iterations)."""
-        dof = len(start)
-        ta, tb = _Tree(dof), _Tree(dof)
-        for tree, chain in ((ta, start_chain), (tb, goal_chain)):
-            parent = -1
-            for q in chain:
-                parent = tree.add(q, parent)
-        ta_is_start = True
+        """Bidirectional RRT-Connect (compiled: :func:`dyngrasp.planning.kernels.rrt_connect`)
+        from trees initialised as the chains (each a list of configurations joined by free
+        edges, rooted at start / goal); ``targets`` are sampled first, in order. Returns
+        (path or None, iterations)."""
         lo, hi = self._sampling_box(start, goal, seed)
-        targets = list(targets)
-        it = 0
-        while it < self.max_iters and time.perf_counter() - t0 < self.max_time_s:
-            it += 1
-            q_rand = targets.pop(0) if targets else self.rng.uniform(lo, hi)
-            status, new = self._extend(chk, ta, q_rand)
-            if status != _TRAPPED:
-                q_new = ta.q[new]
-                status_b, new_b = self._connect(chk, tb, q_new)
-                if status_b == _REACHED:
-                    a_branch = ta.branch(new)
-                    b_branch = tb.branch(new_b)
-                    if ta_is_start:
-                        path = a_branch[::-1] + b_branch[1:]
-                    else:
-                        path = b_branch[::-1] + a_branch[1:]
-                    return np.array(path), it
-            ta, tb = tb, ta
-            ta_is_start = not ta_is_start
-        return None, it
+        dof = len(start)
 
-    def _extend(self, chk: EdgeChecker, tree: _Tree, q: np.ndarray) -> tuple[int, int]:
-        i = tree.nearest(q)
-        a = tree.q[i]
-        d = q - a
-        dist = float(np.sqrt(d @ d))
-        if dist < 1e-12:
-            return _REACHED, i
-        if dist > self.step:
-            b = a + d * (self.step / dist)
-            reached = False
-        else:
-            b = q
-            reached = True
-        if not chk.edge_free(a, b):
-            return _TRAPPED, -1
-        return (_REACHED if reached else _ADVANCED), tree.add(b, i)
+        def stack(qs: list[np.ndarray]) -> np.ndarray:
+            return np.ascontiguousarray(np.reshape(qs, (-1, dof)), dtype=float)
 
-    def _connect(self, chk: EdgeChecker, tree: _Tree, q: np.ndarray) -> tuple[int, int]:
-        while True:
-            status, new = self._extend(chk, tree, q)
-            if status != _ADVANCED:
-                return status, new
+        path, iters, checks = kernels.rrt_connect(
+            stack(start_chain), stack(goal_chain), stack(targets),
+            np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
+            self.step, float(chk.step_rad), self.max_iters, t0 + self.max_time_s,
+            self.rng, *chk.scene.kernel_args(chk.ignore_target),
+        )  # fmt: skip
+        chk.count(int(checks))
+        return (path if len(path) else None), int(iters)
 
     def _sampling_box(self, start, goal, seed) -> tuple[np.ndarray, np.ndarray]:
         pts = np.vstack([start, goal] + ([] if seed is None else [seed]))

@@ -27,6 +27,7 @@ colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,11 +37,13 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose, quat_to_matrix
 from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
+from dyngrasp.planning import kernels
 from dyngrasp.planning.spheres import (
     SphereFilter,
     WorldPrimitives,
     coaxial_joints,
     height_invariant,
+    kernel_args_without_spheres,
     rigid_body_index,
     robot_shapes,
 )
@@ -77,49 +80,27 @@ def edge_configurations(
     return a + s[:, None] * (b - a)
 
 
-_FRACTIONS: dict[tuple[int, int], np.ndarray] = {}
-
-
 def _fractions(m: int, refine: int) -> np.ndarray:
-    got = _FRACTIONS.get((m, refine))
-    if got is None:
-        order = _bisection_order(m)
-        if refine > 1:
-            order = order[np.mod(order, refine) != 0]
-        got = np.ascontiguousarray(order / m)
-        if len(_FRACTIONS) < 4096:
-            _FRACTIONS[(m, refine)] = got
-    return got
+    order = kernels.bisection_order(m)
+    if refine > 1:
+        order = order[np.mod(order, refine) != 0]
+    return order / m
 
 
-_ORDER_CACHE: dict[int, np.ndarray] = {}
+_HEAP_SETTLED = False
 
 
-def _bisection_order(n: int) -> np.ndarray:
-    """The indices 1..n in coarse-to-fine order: n first (the far endpoint), then the
-    midpoints of ever finer halvings of [0, n]."""
-    got = _ORDER_CACHE.get(n)
-    if got is not None:
-        return got
-    order = [n]
-    seen = {0, n}
-    queue = [(0, n)]
-    while queue:
-        nxt = []
-        for lo, hi in queue:
-            if hi - lo < 2:
-                continue
-            mid = (lo + hi) // 2
-            if mid not in seen:
-                seen.add(mid)
-                order.append(mid)
-            nxt.append((lo, mid))
-            nxt.append((mid, hi))
-        queue = nxt
-    out = np.array(order, float)
-    if len(_ORDER_CACHE) < 4096:
-        _ORDER_CACHE[n] = out
-    return out
+def _settle_heap() -> None:
+    """Once per process, after the first scene compiled its kernels: collect, then move
+    every object alive into the collector's permanent generation (``gc.freeze``). numba,
+    LLVM and PyBullet leave hundreds of thousands of long-lived objects, and a full
+    collection walking them took 13-140 ms (measured), landing inside random plans;
+    objects created later are collected as usual."""
+    global _HEAP_SETTLED
+    if not _HEAP_SETTLED:
+        gc.collect()
+        gc.freeze()
+        _HEAP_SETTLED = True
 
 
 @dataclass(frozen=True)
@@ -173,6 +154,24 @@ class PlanningScene:
         self._world = WorldPrimitives()
         self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE), 0.0, _PAD)
         self.spheres: SphereFilter | None = self._sphere_filter() if spheres else None
+        self._exact_key = kernels.register_exact(self)
+        self._work = None
+        self._warm_kernels()
+
+    def _warm_kernels(self) -> None:
+        """Compile (or load from numba's cache) the edge check and the search, and run
+        their calls back into the exact check once, now rather than inside the first
+        timed plan (each costs tens of ms the first time in a process)."""
+        home = np.ascontiguousarray(self.robot.home, dtype=float)
+        near = home + 1e-6
+        exact = (False, *self.kernel_args(False)[1:])
+        self.edge_all_free(home, near)
+        kernels.edge_free(home, near, 1.0, 1, *exact, self._work)
+        kernels.rrt_connect(
+            home[None], near[None], home[None][:0], home, near, 1.0, 1.0, 1, np.inf,
+            np.random.default_rng(0), *exact,
+        )  # fmt: skip
+        _settle_heap()
 
     def _sphere_filter(self) -> SphereFilter:
         """The sphere filter of this robot and scene (:mod:`dyngrasp.planning.spheres`).
@@ -399,6 +398,15 @@ class PlanningScene:
         self.checks += len(q)
         return out
 
+    def kernel_args(self, ignore_target: bool) -> tuple:
+        """The collision arguments of the compiled edge check and search
+        (:mod:`dyngrasp.planning.kernels`): (spheres on, robot arrays, world arrays, slack,
+        exact-check key, ignore_target)."""
+        if self.spheres is None:
+            return (False, *kernel_args_without_spheres(), self._exact_key, ignore_target)
+        args = self.spheres.kernel_args(ignore_target, self.margin)
+        return (True, *args, self._exact_key, ignore_target)
+
     def edge_all_free(
         self,
         a: np.ndarray,
@@ -409,27 +417,16 @@ class PlanningScene:
     ) -> tuple[bool, int]:
         """(are all configurations of :func:`edge_fractions` free, how many were checked),
         ``a`` itself not checked: in bisection order, stopping at the first in collision;
-        the sphere filter's verdicts stand, the rest get the exact check (the
-        configurations are built only for it)."""
+        the sphere filter's verdicts stand, the rest get the exact check (compiled:
+        :func:`dyngrasp.planning.kernels.edge_free`)."""
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
-        fractions = edge_fractions(a, b, step_rad, refine)
-        n = len(fractions)
-        i = 0
-        while i < n:
-            st = 0
-            if self.spheres is not None:
-                i, st = self.spheres.edge_first_unproven(
-                    a, b, fractions, i, ignore_target, self.margin
-                )
-                if i == n:
-                    break
-            if st < 0 or not self._exact_free(a + fractions[i] * (b - a), ignore_target):
-                self.checks += i + 1
-                return False, i + 1
-            i += 1
-        self.checks += n
-        return True, n
+        args = self.kernel_args(ignore_target)
+        if self._work is None:
+            self._work = kernels.work_arrays(args[1], len(a))
+        ok, checked = kernels.edge_free(a, b, float(step_rad), int(refine), *args, self._work)
+        self.checks += checked
+        return bool(ok), int(checked)
 
     def edge_free(self, a: np.ndarray, b: np.ndarray, ignore_target: bool = False) -> bool:
         """Is the straight joint-space segment a -> b collision-free at ``EDGE_STEP_RAD``?"""
@@ -445,6 +442,7 @@ class PlanningScene:
         )
 
     def close(self) -> None:
+        kernels.unregister_exact(self._exact_key)
         p.disconnect(self.client)
 
 

@@ -47,6 +47,12 @@ class EdgeChecker:
         self.checks += examined
         return ok
 
+    def count(self, checked: int) -> None:
+        """Count ``checked`` configurations checked for this checker by compiled code
+        (here and in the scene's total)."""
+        self.checks += checked
+        self.scene.checks += checked
+
 
 def path_length(path: np.ndarray) -> float:
     """Euclidean joint-space length (rad) of a waypoint path (K, dof)."""

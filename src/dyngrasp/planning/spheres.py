@@ -12,7 +12,7 @@ floor or another link's inner sphere, so does the robot, and the configuration i
 proven in collision. Configurations neither proves get the exact check
 (:class:`~dyngrasp.planning.scene.PlanningScene`); the filter never changes an answer.
 
-The test itself is compiled with numba (:mod:`.sphere_kernel`): about 2 us per
+The test itself is compiled with numba (:mod:`.kernels`): about 2 us per
 configuration, against about 30 us for PyBullet's check. numba was chosen over numpy
 (measured: 15-25 us per configuration in batches of 20, as slow as the exact check,
 from the overhead of many small array operations) and over a C extension of our own
@@ -339,7 +339,7 @@ class WorldPrimitives:
 
 
 class SphereFilter:
-    """The sphere test of one robot in one world, compiled (:mod:`.sphere_kernel`).
+    """The sphere test of one robot in one world, compiled (:mod:`.kernels`).
 
     ``shapes`` the robot's moving shapes; ``floor`` (H,) which must clear the floor;
     ``pairs`` (P, 2) shape pairs that must stay apart; ``group_shapes`` {group: (H,)
@@ -348,7 +348,7 @@ class SphereFilter:
     inner spheres' penetrations discounted, by ``CONTACT_TOLERANCE_M``."""
 
     def __init__(self, spec, shapes, floor, pairs, world, group_shapes, skip_group):
-        from dyngrasp.planning import sphere_kernel
+        from dyngrasp.planning import kernels
 
         c = chain(spec)
         n_shapes = len(shapes)
@@ -362,8 +362,7 @@ class SphereFilter:
             mid = 0.5 * (outer.centre[sl].min(axis=0) + outer.centre[sl].max(axis=0))
             reach = np.linalg.norm(outer.centre[sl] - mid, axis=1) + radius[sl]
             bound[h] = [*mid, reach.max()]
-        self._status = sphere_kernel.status
-        self._edge = sphere_kernel.edge_first_unproven
+        self._status = kernels.status
         self._robot = (
             np.ascontiguousarray(c.terms),
             np.asarray(c.index, np.int64),
@@ -388,9 +387,7 @@ class SphereFilter:
         self._packed: dict[bool, tuple] = {}
         self._state = None
         # Compile (or load from numba's cache) now, not inside the first timed plan.
-        q = np.zeros((1, spec.dof))
-        self.status(q, False, 0.0)
-        self.edge_first_unproven(q[0], q[0], np.ones(1), 0, False, 0.0)
+        self.status(np.zeros((1, spec.dof)), False, 0.0)
 
     def _pack(self, ignore_target: bool) -> tuple:
         w = self.world.arrays()
@@ -432,12 +429,37 @@ class SphereFilter:
         slack = margin_m + CONTACT_TOLERANCE_M
         return self._status(q, *self._robot, *self._pack(ignore_target), slack)
 
-    def edge_first_unproven(
-        self, a, b, fractions, start: int, ignore_target: bool, margin_m: float
-    ) -> tuple[int, int]:
-        """(i, status) of the first edge configuration ``a + f (b - a)``, ``f`` running
-        through ``fractions`` (float64, C-contiguous; ``a``, ``b`` likewise) from index
-        ``start``, that is not proven free; (len(fractions), 1) if all the rest are."""
-        slack = margin_m + CONTACT_TOLERANCE_M
-        i, st = self._edge(a, b, fractions, start, *self._robot, *self._pack(ignore_target), slack)
-        return int(i), int(st)
+    def kernel_args(self, ignore_target: bool, margin_m: float) -> tuple:
+        """(robot arrays, world arrays, slack) as the compiled edge check and search take
+        them (:mod:`.kernels`)."""
+        return self._robot, self._pack(ignore_target), margin_m + CONTACT_TOLERANCE_M
+
+
+def kernel_args_without_spheres() -> tuple:
+    """(robot arrays, world arrays, slack) of the types :meth:`SphereFilter.kernel_args`
+    gives, all empty: for the compiled checks of a scene without the filter (whose
+    ``spheres_on`` is False, so they are never read)."""
+    f8, i8, b1 = np.float64, np.int64, np.bool_
+    robot = (
+        np.zeros((0, 3, 4, 4), f8),
+        np.zeros(0, i8),
+        np.zeros(0, b1),
+        np.zeros(0, i8),
+        np.zeros((0, 3), f8),
+        np.zeros(0, f8),
+        np.zeros(0, b1),
+        np.zeros(1, i8),
+        np.zeros((0, 4), f8),
+        np.zeros(0, i8),
+        np.zeros((0, 3), f8),
+        np.zeros(0, f8),
+        np.zeros(1, i8),
+    )
+    world = (
+        np.zeros((0, 16), f8),
+        np.zeros((0, 0), b1),
+        np.zeros((0, 9), f8),
+        np.zeros((0, 0), b1),
+        np.zeros((0, 2), i8),
+    )
+    return robot, world, 0.0
