@@ -140,10 +140,11 @@ def _exit_code(argv: list[str]) -> int:
 
 @pytest.mark.parametrize("method", ["reach", "baseline"])
 def test_database_methods_grasp_moving_objects(method):
-    tasks = sample_tasks("ur5", "linear", ["mustard_bottle"], 3, 0)
+    tasks = sample_tasks("ur5", "linear", ["mustard_bottle"], 6, 0)
     results = [run_trial(t, TrialOptions(method=method)) for t in tasks]  # mesh: as the databases
     assert all(r.method == method for r in results)
-    assert sum(r.success for r in results) >= 2, [r.failure_reason for r in results]
+    # Table I: both methods succeed on about 0.9 of linear trials.
+    assert sum(r.success for r in results) >= 4, [r.failure_reason for r in results]
 
 
 def test_lstm_predictor_drives_a_trial():
