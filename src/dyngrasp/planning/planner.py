@@ -34,6 +34,11 @@ spanned by start, goal and seed widened by ``pi`` on each joint (every joint may
 turn half a revolution past either end). Edges are checked at ``EDGE_STEP_RAD`` (max over
 joints) in bisection order; tree nodes are at most ``step_rad`` (Euclidean, rad) apart.
 
+The RRT-Connect search itself runs compiled (:func:`dyngrasp.planning.kernels.rrt_connect`,
+numba): the same algorithm draw for draw as a Python loop over the same ``rng``, measured
+at half the time of that loop on the hardest Mico problems of the benchmark (whose
+Python loop cost about 30 us per extension, more than its collision checks).
+
 Determinism: the result is a function of the inputs and the draws of ``rng``, as long as
 the wall-clock cap ``max_time_s`` does not bind (``max_iters`` is the deterministic cap).
 """
