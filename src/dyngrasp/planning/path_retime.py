@@ -343,35 +343,43 @@ def _retime_along_path(
     n = len(prof.s)
     idx = sorted({min(n - 2, max(1, int(np.searchsorted(prof.s, c)))) for c in cands})
     q_c, d_c = geom.evaluate(prof.s[idx])
-    cands = []
+    timed = []
     for j, b in enumerate(idx):
         for frac in BLEND_SPEEDS:
             x_b = prof.k[b] * frac**2 * (1.0 - 1e-9)
             traj = _ruckig_blend(q0, v0, q_c[j], d_c[j] * np.sqrt(x_b), vmax, amax)
-            if traj is None:
-                continue
-            _, times = prof.forward(b, x_b)
-            total = traj.duration + times[-1]
-            best = min(cands, default=None, key=lambda c: c[0])
-            if scene is None and best is not None and not best[0][0] and total >= best[0][1]:
-                continue
-            probe = np.array(
-                [traj.at_time(traj.duration * f)[0] for f in np.linspace(0.0, 1.0, 10)[1:-1]]
-            )
-            excursion = float(np.max(_polyline_distance(probe, geom.waypoints)))
-            over = excursion > tolerance
-            cands.append(((over, excursion if over else total), b, x_b, traj))
-    cands.sort(key=lambda c: c[0])
+            if traj is not None:
+                _, times = prof.forward(b, x_b)
+                timed.append((traj.duration + times[-1], b, x_b, traj))
+    # Fastest first; a candidate's excursion is measured only when it is reached.
+    timed.sort(key=lambda c: c[0])
+    inside, over = [], []
+    for _, b, x_b, traj in timed:
+        probe = np.array(
+            [traj.at_time(traj.duration * f)[0] for f in np.linspace(0.0, 1.0, 10)[1:-1]]
+        )
+        excursion = float(np.max(_polyline_distance(probe, geom.waypoints)))
+        if excursion > tolerance:
+            over.append((excursion, b, x_b, traj))
+            continue
+        if scene is None or _blend_free(scene, traj, ignore_target, dt):
+            return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
+        inside.append((b, x_b, traj))
+    over.sort(key=lambda c: c[0])
     if scene is not None:
         stop = _ruckig_blend(q0, v0, q0, np.zeros_like(v0), vmax, amax)
         if stop is not None:
-            cands.append(((True, np.inf), 0, 0.0, stop))
-        for c in cands:
-            if _blend_free(scene, c[3], ignore_target, dt):
-                return _sample(t0, geom, prof, c[1], c[2], c[3], v0, dt)
-    if not cands:
+            over.append((np.inf, 0, 0.0, stop))
+        for _, b, x_b, traj in over:
+            if _blend_free(scene, traj, ignore_target, dt):
+                return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
+        # None is free: the fastest within the tolerance, else the least excursion.
+        if inside:
+            b, x_b, traj = inside[0]
+            return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
+    if not over:
         return _fallback(t0, q0, v0, path[-1], vlim, alim, dt)
-    _, b, x_b, traj = cands[0]
+    _, b, x_b, traj = over[0]
     return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
 
 
