@@ -295,9 +295,11 @@ _KEYS = itertools.count()
 
 
 def register_exact(checker) -> int:
-    """A key under which compiled code reaches ``checker._exact_free``."""
+    """A key under which compiled code reaches ``checker._exact_free`` (dropped when the
+    checker is garbage-collected, or by :func:`unregister_exact`)."""
     key = next(_KEYS)
     _EXACT[key] = weakref.ref(checker)
+    weakref.finalize(checker, unregister_exact, key)
     return key
 
 
