@@ -67,3 +67,17 @@ def test_transforms_invert_and_compose():
 def test_pose_from_list_rejects_wrong_length():
     with pytest.raises(ValueError, match="7 numbers"):
         Pose.from_list([0, 0, 0])
+
+
+def test_quat_slerp_moves_at_constant_angle_along_the_shorter_arc():
+    from dyngrasp.geometry import angle_between_rotations, quat_slerp, quat_to_matrix, yaw_quat
+
+    a, b = yaw_quat(0.2), yaw_quat(1.4)
+    for s in (0.0, 0.25, 0.5, 1.0):
+        q = quat_slerp(a, b, s)
+        assert np.isclose(np.linalg.norm(q), 1.0)
+        assert np.allclose(quat_to_matrix(q), quat_to_matrix(yaw_quat(0.2 + 1.2 * s)))
+    # -b is the same rotation: the path is the 1.2 rad arc, not the long way round.
+    mid = quat_to_matrix(quat_slerp(a, -b, 0.5))
+    assert np.isclose(angle_between_rotations(mid, quat_to_matrix(a)), 0.6)
+    assert np.allclose(quat_slerp(a, a, 0.7), a)

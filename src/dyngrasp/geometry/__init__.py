@@ -22,6 +22,7 @@ __all__ = [
     "make_transform",
     "matrix_to_quat",
     "quat_multiply",
+    "quat_slerp",
     "quat_to_matrix",
     "rotation_x",
     "rotation_y",
@@ -134,6 +135,22 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ],
         axis=-1,
     )
+
+
+def quat_slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Unit xyzw quaternion a fraction ``s`` of the way from ``a`` to ``b`` along the
+    shorter great arc (constant angular speed in ``s``)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    dot = float(a @ b)
+    if dot < 0.0:
+        b, dot = -b, -dot
+    if dot > 1.0 - 1e-12:
+        q = a + s * (b - a)
+    else:
+        theta = np.arccos(dot)
+        q = (np.sin((1.0 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
+    return q / np.linalg.norm(q)
 
 
 def yaw_quat(yaw: np.ndarray | float) -> np.ndarray:

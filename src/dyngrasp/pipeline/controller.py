@@ -31,7 +31,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dyngrasp.geometry import Pose, angle_between_rotations, invert_transform, make_transform
+from dyngrasp.geometry import (
+    Pose,
+    angle_between_rotations,
+    invert_transform,
+    make_transform,
+    matrix_to_quat,
+    quat_slerp,
+    quat_to_matrix,
+)
 from dyngrasp.grasps import GraspSet
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.planning.path_retime import retime_path
@@ -495,8 +503,5 @@ class DynamicGraspController:
 
 def _interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     """Pose between ``a`` and ``b`` at fraction ``s``: linear position, slerp rotation."""
-    from scipy.spatial.transform import Rotation, Slerp
-
-    rots = Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]]))
-    r = Slerp([0.0, 1.0], rots)([s]).as_matrix()[0]
-    return make_transform(r, (1 - s) * a[:3, 3] + s * b[:3, 3])
+    q = quat_slerp(matrix_to_quat(a[:3, :3]), matrix_to_quat(b[:3, :3]), s)
+    return make_transform(quat_to_matrix(q), (1 - s) * a[:3, 3] + s * b[:3, 3])
