@@ -153,3 +153,27 @@ def test_compiled_edge_check_matches_its_configurations(robot, spheres):
         assert min(seen.values()) > 20
     finally:
         scene.close()
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+def test_moving_the_target_moves_its_primitives(robot):
+    """The filter's copy of the target follows ``set_target`` (moves are written in
+    place, a new object replaces the old one's primitives)."""
+    from dyngrasp.robots import fk
+
+    spec = get_robot(robot)
+    scene = PlanningScene(spec)
+    try:
+        home = spec.home[None]
+        frame = fk(spec, spec.home)
+        tcp = frame[:3, 3] - 0.08 * frame[:3, 2]  # behind the TCP: in the hand
+        away = Pose((float(tcp[0]), float(tcp[1]), float(tcp[2]) + 1.0))
+        for name in ("cube", "mustard_bottle"):
+            scene.set_target(name, Pose(tuple(map(float, tcp))))
+            assert not scene.free(home)[0] and scene.status(home)[0] < 1
+            scene.set_target(name, away)
+            assert scene.free(home)[0] and scene.status(home)[0] == 1
+            scene.set_target(name, Pose(tuple(map(float, tcp))))
+            assert scene.status(home)[0] < 1
+    finally:
+        scene.close()

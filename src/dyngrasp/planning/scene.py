@@ -270,31 +270,34 @@ class PlanningScene:
         p.resetBasePositionAndOrientation(
             self.target, list(pose.position), list(pose.quat), physicsClientId=self.client
         )
-        self._world.remove(_TARGET)
-        self._add_primitives(name, pose, 0.0, _TARGET)
+        self._world.replace_group(_TARGET, *self._primitive_rows(name, pose, 0.0))
 
-    def _add_primitives(self, name: str, pose: Pose, grow: float, group: int) -> None:
+    def _primitive_rows(self, name: str, pose: Pose, grow: float):
         """The object's primitive parts (a mesh object: its bounding box) at ``pose``,
-        grown by ``grow`` (m) on every side as the exact check's bodies are, into the
-        sphere filter's world."""
+        grown by ``grow`` (m) on every side as the exact check's bodies are: packed rows
+        (boxes (k, 16), cylinders (m, 9)) of the sphere filter's world."""
         rot = quat_to_matrix(np.asarray(pose.quat, float))
         pos = np.asarray(pose.position, float)
+        boxes, cyls = [], []
         if self.object_kind != "primitive":
             m = object_model(name, self.object_kind)
             lo, hi = np.array(m.lower), np.array(m.upper)
             centre = pos + rot @ (0.5 * (lo + hi))
-            self._world.add_box(centre, rot, 0.5 * (hi - lo) + grow, 0.0, group)
-            return
-        for part in get_object(name).parts:
-            centre = pos + rot @ np.asarray(part.offset, float)
-            if part.kind == "box":
-                half = 0.5 * np.asarray(part.size) + grow
-                self._world.add_box(centre, rot, half, 0.0, group)
-            else:
-                radius, height = part.size
-                self._world.add_cylinder(
-                    centre, rot[:, 2], radius + grow, 0.5 * height + grow, 0.0, group
-                )
+            boxes.append(WorldPrimitives.box_row(centre, rot, 0.5 * (hi - lo) + grow, 0.0))
+        else:
+            for part in get_object(name).parts:
+                centre = pos + rot @ np.asarray(part.offset, float)
+                if part.kind == "box":
+                    half = 0.5 * np.asarray(part.size) + grow
+                    boxes.append(WorldPrimitives.box_row(centre, rot, half, 0.0))
+                else:
+                    radius, height = part.size
+                    cyls.append(
+                        WorldPrimitives.cylinder_row(
+                            centre, rot[:, 2], radius + grow, 0.5 * height + grow, 0.0
+                        )
+                    )
+        return np.reshape(boxes, (-1, 16)), np.reshape(cyls, (-1, 9))
 
     def set_pad(self, position: np.ndarray | None) -> None:
         """Place the pad centre at ``position`` (m); None removes it."""
@@ -345,7 +348,7 @@ class PlanningScene:
             self.statics.append(self._grown_body(pose, parts))
         else:
             self.statics.append(self._load(name, pose))
-        self._add_primitives(name, pose, self.static_clearance_m, _STATIC)
+        self._world.add_rows(_STATIC, *self._primitive_rows(name, pose, self.static_clearance_m))
 
     def add_box(self, centre, quat, size) -> None:
         """A fixed box (the slab): centre (m), quaternion xyzw, full size (m)."""

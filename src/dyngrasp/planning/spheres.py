@@ -269,73 +269,70 @@ class WorldPrimitives:
     needs and a group label (so a group can be moved, removed or skipped). The floor, the
     plane z = 0, is implicit.
 
-    Arrays (rebuilt on change): boxes ``box_centre`` (B, 3), ``box_rot`` (B, 3, 3) whose
-    columns are the box axes, ``box_half`` (B, 3) half extents; cylinders ``cyl_centre``
-    (C, 3), ``cyl_axis`` (C, 3) unit, ``cyl_radius`` (C,), ``cyl_half`` (C,) half length;
-    ``*_clear`` and ``*_group`` per primitive.
+    Packed as the compiled test reads them (:mod:`.kernels`): ``box`` (B, 16) rows of
+    centre (3), rotation (9, row-major, its columns the box axes), half extents (3),
+    clearance; ``cyl`` (C, 9) rows of centre (3), unit axis (3), radius, half length,
+    clearance; ``box_group`` (B,) and ``cyl_group`` (C,) int64. ``structure`` is replaced
+    whenever primitives are added or removed; moving a group's primitives rewrites their
+    rows in place, so arrays handed out before stay current.
     """
 
     def __init__(self) -> None:
-        self._boxes: list[tuple] = []
-        self._cyls: list[tuple] = []
-        self._dirty = True
-        self.state = object()
+        self.box = np.zeros((0, 16))
+        self.cyl = np.zeros((0, 9))
+        self.box_group = np.zeros(0, np.int64)
+        self.cyl_group = np.zeros(0, np.int64)
+        self.structure = object()
+
+    @staticmethod
+    def box_row(centre, rot, half, clear: float) -> np.ndarray:
+        """The packed row (16,) of a box: centre, rotation (3, 3), half extents (m)."""
+        return np.concatenate(
+            [np.asarray(centre, float), np.asarray(rot, float).reshape(9), half, [clear]]
+        )
+
+    @staticmethod
+    def cylinder_row(centre, axis, radius: float, half: float, clear: float) -> np.ndarray:
+        """The packed row (9,) of a cylinder: centre, unit axis, radius, half length (m)."""
+        return np.concatenate([np.asarray(centre, float), axis, [radius, half, clear]])
 
     def add_box(self, centre, rot, half, clear: float, group: int) -> None:
-        self._boxes.append(
-            (
-                np.asarray(centre, float),
-                np.asarray(rot, float),
-                np.asarray(half, float),
-                float(clear),
-                int(group),
-            )
-        )
-        self._dirty = True
+        self.add_rows(group, self.box_row(centre, rot, half, clear)[None], np.zeros((0, 9)))
 
     def add_cylinder(self, centre, axis, radius: float, half: float, clear: float, group: int):
-        self._cyls.append(
-            (
-                np.asarray(centre, float),
-                np.asarray(axis, float),
-                float(radius),
-                float(half),
-                float(clear),
-                int(group),
-            )
-        )
-        self._dirty = True
+        row = self.cylinder_row(centre, axis, radius, half, clear)
+        self.add_rows(group, np.zeros((0, 16)), row[None])
+
+    def add_rows(self, group: int, boxes: np.ndarray, cyls: np.ndarray) -> None:
+        """Packed rows of boxes (k, 16) and cylinders (m, 9) of ``group``."""
+        self.box = np.ascontiguousarray(np.vstack([self.box, boxes]))
+        self.cyl = np.ascontiguousarray(np.vstack([self.cyl, cyls]))
+        self.box_group = np.concatenate([self.box_group, np.full(len(boxes), group, np.int64)])
+        self.cyl_group = np.concatenate([self.cyl_group, np.full(len(cyls), group, np.int64)])
+        self.structure = object()
 
     def remove(self, group: int) -> None:
         """Drop every primitive of ``group``."""
-        self._boxes = [b for b in self._boxes if b[4] != group]
-        self._cyls = [c for c in self._cyls if c[5] != group]
-        self._dirty = True
+        kb, kc = self.box_group != group, self.cyl_group != group
+        self.box = np.ascontiguousarray(self.box[kb])
+        self.cyl = np.ascontiguousarray(self.cyl[kc])
+        self.box_group, self.cyl_group = self.box_group[kb], self.cyl_group[kc]
+        self.structure = object()
+
+    def replace_group(self, group: int, boxes: np.ndarray, cyls: np.ndarray) -> None:
+        """Make ``group``'s primitives the packed rows ``boxes`` and ``cyls``: in place when
+        the group has as many of each already (a move), else by removing and adding."""
+        mb, mc = self.box_group == group, self.cyl_group == group
+        if mb.sum() == len(boxes) and mc.sum() == len(cyls):
+            self.box[mb] = boxes
+            self.cyl[mc] = cyls
+            return
+        self.remove(group)
+        self.add_rows(group, boxes, cyls)
 
     def move_box(self, group: int, centre) -> None:
         """Put the (single, axis-aligned) box of ``group`` at ``centre`` (m)."""
-        self._boxes = [
-            (np.asarray(centre, float), *b[1:]) if b[4] == group else b for b in self._boxes
-        ]
-        self._dirty = True
-
-    def arrays(self) -> WorldPrimitives:
-        if self._dirty:
-            b, c = self._boxes, self._cyls
-            self.box_centre = np.array([x[0] for x in b]).reshape(-1, 3)
-            self.box_rot = np.array([x[1] for x in b]).reshape(-1, 3, 3)
-            self.box_half = np.array([x[2] for x in b]).reshape(-1, 3)
-            self.box_clear = np.array([x[3] for x in b], float)
-            self.box_group = np.array([x[4] for x in b], int)
-            self.cyl_centre = np.array([x[0] for x in c]).reshape(-1, 3)
-            self.cyl_axis = np.array([x[1] for x in c]).reshape(-1, 3)
-            self.cyl_radius = np.array([x[2] for x in c], float)
-            self.cyl_half = np.array([x[3] for x in c], float)
-            self.cyl_clear = np.array([x[4] for x in c], float)
-            self.cyl_group = np.array([x[5] for x in c], int)
-            self._dirty = False
-            self.state = object()
-        return self
+        self.box[self.box_group == group, 0:3] = centre
 
 
 class SphereFilter:
@@ -390,10 +387,10 @@ class SphereFilter:
         self.status(np.zeros((1, spec.dof)), False, 0.0)
 
     def _pack(self, ignore_target: bool) -> tuple:
-        w = self.world.arrays()
-        if self._state is not w.state:
+        w = self.world
+        if self._state is not w.structure:
             self._packed = {}
-            self._state = w.state
+            self._state = w.structure
         got = self._packed.get(ignore_target)
         if got is not None:
             return got
@@ -406,19 +403,7 @@ class SphereFilter:
                 t[groups == self.skip_group] = False
             return t
 
-        box = np.column_stack(
-            [w.box_centre, w.box_rot.reshape(-1, 9), w.box_half, w.box_clear]
-        ).reshape(-1, 16)
-        cyl = np.column_stack(
-            [w.cyl_centre, w.cyl_axis, w.cyl_radius, w.cyl_half, w.cyl_clear]
-        ).reshape(-1, 9)
-        got = (
-            np.ascontiguousarray(box),
-            tested(w.box_group),
-            np.ascontiguousarray(cyl),
-            tested(w.cyl_group),
-            self._pairs,
-        )
+        got = (w.box, tested(w.box_group), w.cyl, tested(w.cyl_group), self._pairs)
         self._packed[ignore_target] = got
         return got
 
