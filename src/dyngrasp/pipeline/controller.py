@@ -486,11 +486,22 @@ class DynamicGraspController:
         )
 
     def _cartesian_ik(self, q0: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
-        """IK along a Cartesian path, each waypoint's solution nearest the previous one."""
+        """IK along a Cartesian path, each waypoint's solution nearest the previous one.
+        Closed-form IK (UR arms) solves every waypoint in one batch, as its solutions do
+        not depend on the seed; numerical IK goes waypoint by waypoint, warm-started from
+        the previous solution."""
+        batch = (
+            solve_ik(self.robot, poses, seeds=q0[None]) if self.robot.ur_dh is not None else None
+        )
         out = []
         q = q0
-        for pose in poses:
-            s = solve_ik(self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0)[0]
+        for k, pose in enumerate(poses):
+            if batch is not None:
+                s = batch[k]
+            else:
+                s = solve_ik(self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0)[
+                    0
+                ]
             if len(s) == 0:
                 return None
             q_next = self._nearest_first(s, q)[0]
