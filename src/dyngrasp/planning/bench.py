@@ -35,7 +35,8 @@ process is not running (another process on its core, or the host descheduling th
 machine).
 When ompl imports, the same problems are solved with ompl's RRT-Connect plus its path
 simplifier over the same collision checker (``ompl_*`` keys); toppra retimes the same
-paths from rest for comparison (``toppra_*`` keys).
+paths from rest for comparison (``toppra_*`` keys). Both run after all of ours are timed
+(the scenes rebuilt), so that their garbage collections do not land inside our timings.
 """
 
 from __future__ import annotations
@@ -296,9 +297,13 @@ def bench_planning(
     used = {"retarget": 0, "tree": 0, "none": 0}
     vel_ratio, acc_ratio = 0.0, 0.0
     ompl_runs: list[dict] = []
-    toppra_ms, toppra_s, own_s = [], [], []
+    toppra_ms: list[float] = []
     feasible = attempted = solved = 0
     tasks = _tasks(spec.name, max(1, problems // 2) + 8, seed)
+    # (task index, target time, start, goal, our path or None) of every feasible problem:
+    # ompl and toppra run on them after ours are timed, so that their garbage and
+    # caches do not land in our timings.
+    solved_problems: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray | None]] = []
     k = 0
     while feasible < problems and k < 4 * len(tasks):
         task = tasks[k % len(tasks)]
@@ -308,13 +313,13 @@ def bench_planning(
         pre = geometric_grasps(object_model(task.object, "primitive"), spec).pregrasps
         prng = np.random.default_rng(rng.integers(2**63))
         planner = SeededPlanner(scene, spec, prng, max_time_s=PLAN_TIME_CAP_S)
-        ompl_solve = _ompl_solver(scene, spec, seed + k) if compare else None
         start = spec.home.copy()
         for _ in range(2):
             if feasible >= problems:
                 break
             attempted += 1
-            pose = place_target(scene, task, motion, float(rng.uniform(0, motion.duration)))
+            t_pose = float(rng.uniform(0, motion.duration))
+            pose = place_target(scene, task, motion, t_pose)
             goal = pregrasp_goal(scene, spec, pre, pose, start, rng)
             if goal is None or not scene.free(start)[0]:
                 continue
@@ -327,8 +332,7 @@ def bench_planning(
             by_scen[task.scenario].append(1e3 * res.time_s)
             ok_scen[task.scenario].append(res.success)
             used[res.seeded_used] += 1
-            if ompl_solve is not None:
-                ompl_runs.append(ompl_solve(start, goal, planner.max_time_s))
+            solved_problems.append((k - 1, t_pose, start, goal, res.path))
             if not res.success:
                 plan_retime_ms.append(plan_ms[-1])
                 continue
@@ -341,15 +345,11 @@ def bench_planning(
             vel_ratio, acc_ratio = max(vel_ratio, v), max(acc_ratio, a)
             lengths.append(path_length(res.path))
             motion_s.append(traj.duration)
-            if compare:
-                tt = toppra_retime(res.path, spec)
-                if tt is not None:
-                    toppra_ms.append(1e3 * tt[0])
-                    toppra_s.append(tt[1])
-                    own_s.append(traj.duration)
             start = goal
         scene.close()
     cyc = _cycles(spec, sequences, seed)
+    if compare:
+        ompl_runs, toppra_ms, toppra_s, own_s = _compare(spec, tasks, solved_problems, seed)
     vel_ratio = max(vel_ratio, cyc.pop("vel_ratio"))
     acc_ratio = max(acc_ratio, cyc.pop("acc_ratio"))
     retime_all = retime_ms + cyc.pop("retime_ms")
@@ -405,6 +405,34 @@ def bench_planning(
             }
         )
     return out
+
+
+def _compare(spec: RobotSpec, tasks: list[Task], solved_problems, seed: int):
+    """ompl's RRT-Connect on the same problems (the scene rebuilt, the target placed as
+    it was) and toppra on the same paths: (ompl runs, toppra ms, toppra motion s, our
+    motion s on the same paths)."""
+    ompl_runs, toppra_ms, toppra_s, own_s = [], [], [], []
+    by_task: dict[int, list] = {}
+    for row in solved_problems:
+        by_task.setdefault(row[0], []).append(row)
+    for k, rows in by_task.items():
+        task = tasks[k % len(tasks)]
+        scene = scene_for_task(task, spec)
+        motion = ConveyorMotion(task)
+        solve = _ompl_solver(scene, spec, seed + k + 1)
+        for _, t_pose, start, goal, path in rows:
+            place_target(scene, task, motion, t_pose)
+            if solve is not None:
+                ompl_runs.append(solve(start, goal, PLAN_TIME_CAP_S))
+            if path is None:
+                continue
+            tt = toppra_retime(path, spec)
+            if tt is not None:
+                toppra_ms.append(1e3 * tt[0])
+                toppra_s.append(tt[1])
+                own_s.append(retime_path(0.0, path, np.zeros(spec.dof), spec).duration)
+        scene.close()
+    return ompl_runs, toppra_ms, toppra_s, own_s
 
 
 def _mean(x) -> float | None:

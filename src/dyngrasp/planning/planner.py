@@ -57,12 +57,12 @@ from dyngrasp.robots import RobotSpec
 
 #: A returned path is re-checked on a grid this many times finer than its edges were.
 VALIDATE_REFINE = 2
-#: Largest distance (rad, Euclidean) between a tree node and its parent. Measured on the
-#: 200 problems of ``dyngrasp bench planning`` (configurations checked, which do not
-#: depend on the machine): 0.5 against 1.0 cut the Mico's 99th percentile from 4956 to
-#: 1966 and its total by 27 %, and left the UR5's about as they were (873 vs 934); 0.3,
-#: 0.4, 0.6, 0.75, 1.5 and 2.0 were no better.
-TREE_STEP_RAD = 0.5
+#: Largest distance (rad, Euclidean) between a tree node and its parent. 0.5 checks fewer
+#: configurations on the 200 problems of ``dyngrasp bench planning`` (Mico 99th percentile
+#: 1966 against 4956; UR5 873 against 934) but lost Mico top-slab trials with seeding: of
+#: the 140 ``rm`` trials, 14 succeeded with 1.0 and failed with 0.5 and 3 the other way
+#: (0.714 against 0.793), and 1.0 recovered 10 of those 14 when re-run.
+TREE_STEP_RAD = 1.0
 
 
 @dataclass(frozen=True)
