@@ -499,9 +499,9 @@ class DynamicGraspController:
             if batch is not None:
                 s = batch[k]
             else:
-                s = solve_ik(self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0)[
-                    0
-                ]
+                (s,) = solve_ik(
+                    self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0
+                )
             if len(s) == 0:
                 return None
             q_next = self._nearest_first(s, q)[0]

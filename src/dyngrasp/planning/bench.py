@@ -300,10 +300,11 @@ def bench_planning(
     toppra_ms: list[float] = []
     feasible = attempted = solved = 0
     tasks = _tasks(spec.name, max(1, problems // 2) + 8, seed)
-    # (task index, target time, start, goal, our path or None) of every feasible problem:
+    # (task index, target time, start, goal, our path or None, its motion time s or None)
+    # of every feasible problem:
     # ompl and toppra run on them after ours are timed, so that their garbage and
     # caches do not land in our timings.
-    solved_problems: list[tuple[int, float, np.ndarray, np.ndarray, np.ndarray | None]] = []
+    solved_problems: list[tuple] = []
     k = 0
     while feasible < problems and k < 4 * len(tasks):
         task = tasks[k % len(tasks)]
@@ -332,8 +333,8 @@ def bench_planning(
             by_scen[task.scenario].append(1e3 * res.time_s)
             ok_scen[task.scenario].append(res.success)
             used[res.seeded_used] += 1
-            solved_problems.append((k - 1, t_pose, start, goal, res.path))
             if not res.success:
+                solved_problems.append((k - 1, t_pose, start, goal, None, None))
                 plan_retime_ms.append(plan_ms[-1])
                 continue
             solved += 1
@@ -345,6 +346,7 @@ def bench_planning(
             vel_ratio, acc_ratio = max(vel_ratio, v), max(acc_ratio, a)
             lengths.append(path_length(res.path))
             motion_s.append(traj.duration)
+            solved_problems.append((k - 1, t_pose, start, goal, res.path, traj.duration))
             start = goal
         scene.close()
     cyc = _cycles(spec, sequences, seed)
@@ -420,7 +422,7 @@ def _compare(spec: RobotSpec, tasks: list[Task], solved_problems, seed: int):
         scene = scene_for_task(task, spec)
         motion = ConveyorMotion(task)
         solve = _ompl_solver(scene, spec, seed + k + 1)
-        for _, t_pose, start, goal, path in rows:
+        for _, t_pose, start, goal, path, own_motion_s in rows:
             place_target(scene, task, motion, t_pose)
             if solve is not None:
                 ompl_runs.append(solve(start, goal, PLAN_TIME_CAP_S))
@@ -430,7 +432,7 @@ def _compare(spec: RobotSpec, tasks: list[Task], solved_problems, seed: int):
             if tt is not None:
                 toppra_ms.append(1e3 * tt[0])
                 toppra_s.append(tt[1])
-                own_s.append(retime_path(0.0, path, np.zeros(spec.dof), spec).duration)
+                own_s.append(own_motion_s)
         scene.close()
     return ompl_runs, toppra_ms, toppra_s, own_s
 

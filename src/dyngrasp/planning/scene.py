@@ -155,7 +155,7 @@ class PlanningScene:
         self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE), 0.0, _PAD)
         self.spheres: SphereFilter | None = self._sphere_filter() if spheres else None
         self._exact_key = kernels.register_exact(self)
-        self._work = None
+        self._work = kernels.work_arrays(self.kernel_args(False)[1], robot.dof)
         self._warm_kernels()
 
     def _warm_kernels(self) -> None:
@@ -425,8 +425,6 @@ class PlanningScene:
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
         args = self.kernel_args(ignore_target)
-        if self._work is None:
-            self._work = kernels.work_arrays(args[1], len(a))
         ok, checked = kernels.edge_free(a, b, float(step_rad), int(refine), *args, self._work)
         self.checks += checked
         return bool(ok), int(checked)

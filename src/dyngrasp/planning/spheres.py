@@ -26,6 +26,7 @@ World primitives are in the base frame, metres.
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
@@ -420,6 +421,7 @@ class SphereFilter:
         return self._robot, self._pack(ignore_target), margin_m + CONTACT_TOLERANCE_M
 
 
+@functools.cache
 def kernel_args_without_spheres() -> tuple:
     """(robot arrays, world arrays, slack) of the types :meth:`SphereFilter.kernel_args`
     gives, all empty: for the compiled checks of a scene without the filter (whose
