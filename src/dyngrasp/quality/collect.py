@@ -7,36 +7,40 @@ iterations, cone friction) with the pad made a moving conveyor as in
 constraint along a straight line at constant velocity, the object riding on it by
 friction.
 
-Why errors are modelled: a hand that tracks the object exactly sees the object at rest
-in its own moving frame, and the physics is the same as for a static grasp (the floor,
-the only body not moving with the object, does not touch the pad). Measured: 20 of 20
-attempts on mustard_bottle and 30 of 30 on each of power_drill, bleach_cleanser and
-cube (ur5 and mico) succeeded at speeds up to 5 cm/s without errors, so labels without
-errors carry no information about the motion. Success depends on the motion through
-the run-time's errors: the hand's estimate of where the object is along its path (a
-velocity error times the 1 s prediction horizon, the arm lagging its trajectory) is off
-by an amount that grows with the speed and lies along the direction of motion, and the
-pose estimate has an error of its own. The attempt models both, with the hand still
-following the true velocity:
+The protocol is the paper's: the hand does not follow the object. It starts at the
+pre-grasp, placed on the object's pose at the start of the attempt, and moves to the
+grasp in the world while the object moves on; it closes where it arrived and lifts. What
+is learnt is how a grasp tolerates the object moving *relative to the hand*: at the end
+of the approach the object has moved ``v * approach_s`` (up to 5 cm) along its direction
+of motion, so a grasp whose fingers straddle the motion, or whose palm faces it, can
+still close on the object, and one approaching from behind closes on empty space. At
+run time the hand follows the predicted motion and the relative motion is the tracking
+error, which grows with the speed and lies mostly along the motion (prediction error,
+the arm lagging its trajectory); the label ranks grasps by their tolerance of exactly
+that error, at its largest scale.
 
-* ``lag_s``: the believed position is displaced along the motion by ``-v * tau``,
-  ``tau`` uniform in +-``lag_s`` (s): at 5 cm/s and ``lag_s`` = 1 s up to 5 cm behind
-  or ahead of the object;
-* ``noise_xy_m``, ``noise_yaw_rad``: a pose error uniform in +-1 cm and +-20 degrees
-  (the grasp database's robustness noise).
+Each label is a deterministic function of the features (grasp, pre-grasp, speed,
+direction in the object frame): PyBullet is deterministic and nothing else is random.
+An earlier version of this collection made the hand track the object exactly and added
+the run-time errors as hidden random draws (a pose error of +-1 cm and +-20 degrees and a
+lag along the motion of up to 1 s); those labels carried no information about the motion
+the features could see (a hand tracking the object exactly sees it at rest in its moving
+frame, and the physics is the same as for a static grasp), and the trained networks
+stayed at the base rate (held-out accuracy 0.85, FPR 0.90 over 14 models). Those
+errors remain available (``noise_xy_m``, ``noise_yaw_rad``, ``lag_s``, ``speed_error``,
+``heading_error_rad``; 0 by default) together with ``hand_follow``, the fraction of the
+object's velocity the hand follows (0 by default, the paper's; 1: exact tracking).
 
 One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
 
 1. the object rests at the pad's centre with no yaw; pad and object start with the
    attempt's planar velocity (speed uniform in [``speed_min_mps``, ``speed_max_mps``],
    direction uniform in [0, 2 pi) in the world) and ride for ``settle_s``;
-2. the hand's *belief* of the object pose is the actual pose then, displaced by the
-   errors above; the belief moves on with the true velocity (the data generator knows
-   it; the run-time controller predicts it);
-3. the open hand starts at the pre-grasp in the believed moving frame and moves at
-   constant speed to the grasp in ``approach_s``, keeping its orientation, following the
-   object's motion (the controller's final approach advances the same way);
-4. it closes while following for the controller's closing time
+2. the hand's *belief* of the object pose is the actual pose then (displaced by the
+   optional errors); the belief moves on with ``hand_follow`` times the velocity;
+3. the open hand starts at the pre-grasp in the believed frame and moves at constant
+   speed to the grasp in ``approach_s``, keeping its orientation;
+4. it closes for the controller's closing time
    (:meth:`DynamicGraspController.closing_time_s`: the finger travel onto the grasp's
    width at the finger speed plus 0.1 s, at least ``close_min_s``);
 5. it lifts ``lift_m`` straight up in ``lift_s`` (cosine speed profile) and stops moving
@@ -44,16 +48,15 @@ One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
 6. success: the object's lowest point is at least ``dyngrasp.sim.judge.LIFT_MIN_M``
    above the pad's top face and both fingers touch it.
 
-``speed_error`` and ``heading_error_rad`` (0 by default) make the hand follow a wrong
-velocity instead (speed times ``1 +- speed_error``, heading ``+- heading_error_rad``).
-
-An attempt stops early once it has failed: a finger not touching the object after the
-close, or the object not lifted after the lift. The features' direction is the motion's
-direction in the *believed* object frame, as at run time (the velocity estimate in the
-estimated frame).
+An attempt stops early once it has failed: the object knocked over (tipped more than
+``dyngrasp.sim.judge.TARGET_TIP_RAD`` or off the pad, checked every
+``KNOCK_CHECK_STEPS`` steps of the approach and close), a finger not touching the object
+after the close, or the object not lifted after the lift. The features' direction is the
+motion's direction in the *believed* object frame, as at run time (the velocity estimate
+in the estimated frame).
 
 Attempt ``k`` uses grasp ``k mod N`` of the database (attempts spread uniformly over the
-grasps) and draws its speed, direction and noise from
+grasps) and draws its speed, direction and errors from
 ``numpy.random.default_rng([seed, k])``, so it is reproducible on its own and a larger
 collection with the same parameters reuses a smaller one's attempts. Chunks of
 ``chunk`` attempts are saved atomically under ``cache_dir('quality')`` in a directory
@@ -81,13 +84,15 @@ from dyngrasp.grasps.types import GraspSet
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.paths import cache_dir
 from dyngrasp.robots import RobotSpec, get_robot
-from dyngrasp.sim.judge import LIFT_MIN_M
+from dyngrasp.sim.judge import FELL_OFF_PAD_M, LIFT_MIN_M, TARGET_TIP_RAD
 from dyngrasp.sim.world import PAD_FRICTION, PAD_MASS, PAD_MAX_FORCE, PAD_SIZE, TIME_STEP
 
-COLLECT_VERSION = 1
+COLLECT_VERSION = 2
 #: Outcome codes of an attempt.
-OUTCOMES = ("success", "no_contact", "not_lifted", "dropped")
+OUTCOMES = ("success", "no_contact", "not_lifted", "dropped", "knocked_over")
 HAND_MAX_FORCE_N = 500.0
+#: Steps between the knocked-over checks of the approach and close (20 Hz).
+KNOCK_CHECK_STEPS = 12
 
 
 @dataclass(frozen=True)
@@ -105,9 +110,10 @@ class CollectConfig:
     lift_m: float = 0.1
     lift_s: float = 1.0
     hold_s: float = 0.25
-    noise_xy_m: float = 0.01
-    noise_yaw_rad: float = float(np.deg2rad(20.0))
-    lag_s: float = 1.0
+    hand_follow: float = 0.0
+    noise_xy_m: float = 0.0
+    noise_yaw_rad: float = 0.0
+    lag_s: float = 0.0
     speed_error: float = 0.0
     heading_error_rad: float = 0.0
     chunk: int = 50
@@ -227,6 +233,18 @@ class MovingPadGripper(FloatingGripper):
             for j in self.finger_idx
         )
 
+    def _pad_top_z(self) -> float:
+        pos = p.getBasePositionAndOrientation(self.pad, physicsClientId=self.client)[0]
+        return float(pos[2]) + PAD_SIZE[2] / 2
+
+    def _knocked_over(self) -> bool:
+        """Has the object tipped over (its z axis more than TARGET_TIP_RAD from the
+        world's z, as it started) or fallen off the pad?"""
+        quat = p.getBasePositionAndOrientation(self.object, physicsClientId=self.client)[1]
+        up = quat_to_matrix(np.asarray(quat, float))[2, 2]
+        tipped = up < np.cos(TARGET_TIP_RAD)
+        return bool(tipped or self._lowest_z() < self._pad_top_z() - FELL_OFF_PAD_M)
+
     def _lowest_z(self) -> float:
         return float(p.getAABB(self.object, -1, physicsClientId=self.client)[0][2])
 
@@ -296,7 +314,8 @@ class MovingPadGripper(FloatingGripper):
             step()
 
         heading = a.direction_world_rad + a.heading_offset_rad
-        vel_belief = a.speed_factor * a.speed_mps * np.array([np.cos(heading), np.sin(heading)])
+        follow = cfg.hand_follow * a.speed_factor * a.speed_mps
+        vel_belief = follow * np.array([np.cos(heading), np.sin(heading)])
 
         def moving(position: np.ndarray) -> np.ndarray:
             """A belief-frame point, carried by the believed motion to the next step."""
@@ -312,11 +331,15 @@ class MovingPadGripper(FloatingGripper):
         for k in range(1, n_app + 1):
             s = k / n_app
             drive(moving((1.0 - s) * pg_w[:3, 3] + s * g_w[:3, 3]))
+            if k % KNOCK_CHECK_STEPS == 0 and self._knocked_over():
+                return AttemptResult(False, 4, self.steps - start_steps)
 
         self._fingers(self.robot.gripper_closed)
         n_close = max(1, int(round(self.closing_time_s(width_m, cfg) / TIME_STEP)))
-        for _ in range(n_close):
+        for k in range(1, n_close + 1):
             drive(moving(g_w[:3, 3]))
+            if k % KNOCK_CHECK_STEPS == 0 and self._knocked_over():
+                return AttemptResult(False, 4, self.steps - start_steps)
         if not self._touching():
             return AttemptResult(False, 1, self.steps - start_steps)
 
@@ -325,8 +348,7 @@ class MovingPadGripper(FloatingGripper):
         for k in range(1, n_lift + 1):
             up = 0.5 * (1.0 - np.cos(np.pi * k / n_lift)) * cfg.lift_m
             drive(top + np.array([0.0, 0.0, up]))
-        pad_top = float(p.getBasePositionAndOrientation(self.pad, physicsClientId=c)[0][2])
-        pad_top += PAD_SIZE[2] / 2
+        pad_top = self._pad_top_z()
         if self._lowest_z() < pad_top + LIFT_MIN_M:
             return AttemptResult(False, 2, self.steps - start_steps)
         top = top + np.array([0.0, 0.0, cfg.lift_m])
