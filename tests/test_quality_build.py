@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 
 from dyngrasp.grasps.database import database_path, load_grasp_database
-from dyngrasp.quality.collect import CollectConfig, MovingPadGripper, attempt_params, collect
+from dyngrasp.quality.collect import (
+    OUTCOMES,
+    AttemptParams,
+    CollectConfig,
+    MovingPadGripper,
+    attempt_params,
+    collect,
+)
+from dyngrasp.robots import get_robot
 
 pytestmark = pytest.mark.skipif(
     not database_path("ur5", "cube").exists(), reason="no ur5/cube grasp database"
@@ -26,6 +34,37 @@ def test_attempt_params_reproducible_and_spread():
     assert d.min() >= 0 and d.max() < 2 * np.pi
     for x in a:
         assert 0 <= x.direction_obj_rad < 2 * np.pi
+
+
+def test_attempt_the_hand_does_not_follow_and_labels_are_deterministic():
+    """The paper's protocol: the object moving away from a side grasp's palm at 5 cm/s
+    leaves the closing fingers empty, moving toward it still ends in the hand; a hand
+    that follows the object (hand_follow=1) grasps it either way. Repeating an attempt
+    repeats its outcome step for step."""
+    from dataclasses import replace
+
+    grasps = load_grasp_database("ur5", "cube")
+    approach = grasps.grasps[:, :3, 2]
+    side = int(np.flatnonzero(np.linalg.norm(approach[:, :2], axis=1) > 0.9)[0])
+    away = float(np.mod(np.arctan2(approach[side, 1], approach[side, 0]), 2 * np.pi))
+    toward = float(np.mod(away + np.pi, 2 * np.pi))
+    cfg = CollectConfig()
+    assert cfg.hand_follow == 0.0 and cfg.noise_xy_m == cfg.lag_s == 0.0
+    hand = MovingPadGripper(get_robot("ur5"), "cube")
+    try:
+
+        def run(direction, c=cfg):
+            a = AttemptParams(0, side, 0.05, direction, 0.0, 0.0, 0.0)
+            g = grasps
+            return hand.attempt(g.grasps[side], g.pregrasps[side], g.width_m[side], a, c)
+
+        first_away, first_toward = run(away), run(toward)
+        assert not first_away.success and OUTCOMES[first_away.outcome] == "no_contact"
+        assert first_toward.success
+        assert run(away, replace(cfg, hand_follow=1.0)).success
+        assert run(away) == first_away and run(toward) == first_toward
+    finally:
+        hand.close()
 
 
 def test_collect_resumes_from_checkpoints(tmp_path, monkeypatch):
