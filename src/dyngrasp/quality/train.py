@@ -7,14 +7,14 @@ binary cross-entropy; Adam (learning rate ``lr``, weight decay ``weight_decay``)
 mini-batches of ``batch``, ``epochs`` epochs (100, as the paper); the weights after the
 last epoch are kept (the held-out set is never used to choose them).
 
-The batch and learning rate were chosen on an inner validation split of the training
-attempts (a quarter of them, never the held-out set) of ur5 and mico on mustard_bottle
-and bleach_cleanser, 1000 attempts each, by the BCE after epoch 100 relative to that of
-predicting the base rate: batches of 64 at 1e-3 memorise the training set within 25
-epochs (held-in BCE 0.30 at epoch 10, 0.86 at epoch 100 on mustard_bottle); batches of
-256 at 3e-4 end 0.022 above the base rate (overfit after 12-70 epochs); at 1e-4 they
-end 0.038 below it, as good as adding dropout 0.5 (0.042) or early stopping (0.05),
-so the network stays the paper's, without either.
+The batch, learning rate and weight decay were chosen on an inner validation split of
+the training attempts (a quarter of them, never the held-out set) of the UR5's
+bleach_cleanser, mustard_bottle and potted_meat_can, 5000 attempts each, by accuracy
+and BCE after epoch 100: batches of 256 at 3e-4 without weight decay gave accuracy
+0.949 / 0.940 / 0.951 (BCE 0.154 / 0.153 / 0.136); at 1e-4 with weight decay 1e-4
+0.941 / 0.928 / 0.940 (0.149 / 0.180 / 0.152); at 1e-3 0.944 / 0.947 / 0.944 with a
+higher BCE (0.20 / 0.19 / 0.24, overconfident); batches of 512 at 1e-3 0.937 / 0.947 on
+the last two. The network stays the paper's, without dropout or early stopping.
 
 Held-out split: a seeded random ``test_fraction`` of the attempts, stratified by label
 (each class split in the same proportion). Metrics on it at threshold 0.5, computed
@@ -49,8 +49,8 @@ class TrainConfig:
     hidden: int = 512
     epochs: int = 100
     batch: int = 256
-    lr: float = 1e-4
-    weight_decay: float = 1e-4
+    lr: float = 3e-4
+    weight_decay: float = 0.0
     test_fraction: float = 0.2
     seed: int = 0
     threads: int = 1
