@@ -26,10 +26,11 @@ the run-time errors as hidden random draws (a pose error of +-1 cm and +-20 degr
 lag along the motion of up to 1 s); those labels carried no information about the motion
 the features could see (a hand tracking the object exactly sees it at rest in its moving
 frame, and the physics is the same as for a static grasp), and the trained networks
-stayed at the base rate (held-out accuracy 0.85, FPR 0.90 over 14 models). Those
-errors remain available (``noise_xy_m``, ``noise_yaw_rad``, ``lag_s``, ``speed_error``,
-``heading_error_rad``; 0 by default) together with ``hand_follow``, the fraction of the
-object's velocity the hand follows (0 by default, the paper's; 1: exact tracking).
+stayed at the base rate (mean held-out accuracy 0.85 and 0.87, FPR 0.90 and 0.87, UR5
+and Mico). Those errors remain available (``noise_xy_m``, ``noise_yaw_rad``,
+``lag_s``, ``speed_error``, ``heading_error_rad``; 0 by default) together with
+``hand_follow``, the fraction of the object's velocity the hand follows (0 by default,
+the paper's; 1: exact tracking).
 
 One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
 
