@@ -55,8 +55,8 @@ def test_attempt_the_hand_does_not_follow_and_labels_are_deterministic():
 
         def run(direction, c=cfg):
             a = AttemptParams(0, side, 0.05, direction, 0.0, 0.0, 0.0)
-            g = grasps
-            return hand.attempt(g.grasps[side], g.pregrasps[side], g.width_m[side], a, c)
+            pose, pre, width = grasps.grasps[side], grasps.pregrasps[side], grasps.width_m[side]
+            return hand.attempt(pose, pre, width, a, c)
 
         first_away, first_toward = run(away), run(toward)
         assert not first_away.success and OUTCOMES[first_away.outcome] == "no_contact"
