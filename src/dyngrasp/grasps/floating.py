@@ -62,18 +62,16 @@ from dyngrasp.geometry import (
     rotation_z,
 )
 from dyngrasp.objects.models import ObjectModel, object_model
+from dyngrasp.physical import GRAVITY_MPS2, PAD_FRICTION, PAD_SIZE_M
 from dyngrasp.robots import RobotSpec
 from dyngrasp.robots.urdf import cached_urdf
 from dyngrasp.sim.judge import LIFT_MIN_M
 from dyngrasp.sim.world import (
     FINGER_FRICTION,
-    PAD_FRICTION,
-    PAD_SIZE,
     SOLVER_ITERATIONS,
     TIME_STEP,
 )
 
-GRAVITY = 9.8
 APPROACH_SPEED_MPS = 0.25
 #: Extra time (s) given to the close beyond a full close at finger speed.
 CLOSE_EXTRA_S = 0.15
@@ -169,18 +167,18 @@ class FloatingGripper:
         self.model = model if model is not None else object_model(object_name, "mesh")
         self.client = c = connect_direct()
         p.setTimeStep(TIME_STEP, physicsClientId=c)
-        p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
+        p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
         p.setPhysicsEngineParameter(
             numSolverIterations=SOLVER_ITERATIONS, enableConeFriction=1, physicsClientId=c
         )
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         with quiet_stdout():
             self.floor = p.loadURDF("plane.urdf", physicsClientId=c)
-        half = [s / 2 for s in PAD_SIZE]
+        half = [s / 2 for s in PAD_SIZE_M]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
         self.pad = p.createMultiBody(0.0, col, -1, [0, 0, half[2]], physicsClientId=c)
         p.changeDynamics(self.pad, -1, lateralFriction=PAD_FRICTION, physicsClientId=c)
-        self.pad_top_z = PAD_SIZE[2]
+        self.pad_top_z = PAD_SIZE_M[2]
         with quiet_stdout():
             self.object = p.loadURDF(str(self.model.urdf_path), [0, 0, 1], physicsClientId=c)
         self.rest_z = self.pad_top_z - self.model.bottom_z + DROP_GAP_M

@@ -42,9 +42,8 @@ from dyngrasp.geometry import yaw_quat
 from dyngrasp.motions.scenarios import PATH_CHORD, get_scenario
 from dyngrasp.motions.task import Obstacle, Task
 from dyngrasp.objects import OBSTACLE_NAMES, get_object
+from dyngrasp.physical import PAD_SIZE_M
 
-#: Conveyor pad full size (m).
-PAD_SIZE_M = (0.10, 0.10, 0.02)
 #: Half the pad's diagonal (m): the radius of the circle covering the pad from above.
 PAD_HALF_DIAGONAL_M = 0.5 * math.hypot(PAD_SIZE_M[0], PAD_SIZE_M[1])
 #: Radius (m) of the keep-out circle about the base: the robot at home's footprint.

@@ -41,6 +41,7 @@ from dyngrasp.geometry import (
     quat_to_matrix,
 )
 from dyngrasp.grasps import GraspSet
+from dyngrasp.physical import PAD_HALF_HEIGHT_M
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
@@ -49,7 +50,6 @@ from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
 
-PAD_HALF_HEIGHT_M = 0.01
 FILTER_BATCH = 10
 """Grasps per batch when ``more_grasps`` looks further down the ranking (the filter's size)."""
 IK_RETRY_S = 1.0
@@ -420,8 +420,7 @@ class DynamicGraspController:
 
     def closing_time_s(self, grasp: int) -> float:
         """Time (s) the fingers need to close from open onto the grasp's width."""
-        travel = max(0.0, (self.robot.stroke_m - float(self.grasps.width_m[grasp])) / 2)
-        return travel / self.robot.finger_speed_mps + 0.1
+        return self.robot.closing_time_s(float(self.grasps.width_m[grasp]))
 
     def _plan_final_approach(self, arm: ArmState) -> Command | None:
         """Approach, close while following the target, lift and hold: one open-loop plan."""

@@ -51,6 +51,7 @@ from dyngrasp.motions import ConveyorMotion, sample_tasks
 from dyngrasp.motions.task import Task
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import object_model
+from dyngrasp.physical import PAD_HALF_HEIGHT_M
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene, scene_for_task
@@ -62,7 +63,6 @@ SCENARIOS = ("linear", "obstacles", "slab")
 CYCLE_DT_S = 0.3
 CYCLES = 8
 CHANGE_POINTS = 32
-PAD_HALF_HEIGHT_M = 0.01
 #: Wall-clock cap (s) of each plan here: generous, so that the deterministic iteration cap
 #: decides success and a loaded machine only shows in the times.
 PLAN_TIME_CAP_S = 1.0

@@ -37,6 +37,7 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose, quat_to_matrix
 from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
+from dyngrasp.physical import PAD_SIZE_M
 from dyngrasp.planning import kernels
 from dyngrasp.planning.spheres import (
     SphereFilter,
@@ -55,7 +56,6 @@ EDGE_STEP_RAD = 0.05
 #: Clearance (m) the robot keeps from obstacles and the slab: the arm tracks its
 #: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
 STATIC_CLEARANCE_M = 0.005
-PAD_SIZE = (0.10, 0.10, 0.02)
 #: World groups of the sphere filter.
 _PAD, _TARGET, _STATIC, _ROBOT_BASE = 0, 1, 2, 10
 
@@ -140,7 +140,7 @@ class PlanningScene:
             p.resetJointState(self.arm, j, float(q), physicsClientId=c)
         floor = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
         self.floor = p.createMultiBody(0, floor, physicsClientId=c)
-        half = [s / 2 for s in PAD_SIZE]
+        half = [s / 2 for s in PAD_SIZE_M]
         pad = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
         self.pad = p.createMultiBody(0, pad, basePosition=[0, 0, -10], physicsClientId=c)
         self.target: int | None = None
@@ -152,7 +152,7 @@ class PlanningScene:
         self._allowed: set[tuple[int, int, int]] = set()
         self._learn_allowed_pairs()
         self._world = WorldPrimitives()
-        self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE), 0.0, _PAD)
+        self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE_M), 0.0, _PAD)
         self.spheres: SphereFilter | None = self._sphere_filter() if spheres else None
         self._exact_key = kernels.register_exact(self)
         self._work = kernels.work_arrays(self.kernel_args(False)[1], robot.dof)

@@ -84,9 +84,11 @@ from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.types import GraspSet
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.paths import cache_dir
+from dyngrasp.physical import PAD_FRICTION, PAD_MASS_KG, PAD_MAX_FORCE_N, PAD_SIZE_M
 from dyngrasp.robots import RobotSpec, get_robot
+from dyngrasp.robots.spec import CLOSE_EXTRA_S
 from dyngrasp.sim.judge import FELL_OFF_PAD_M, LIFT_MIN_M, TARGET_TIP_RAD
-from dyngrasp.sim.world import PAD_FRICTION, PAD_MASS, PAD_MAX_FORCE, PAD_SIZE, TIME_STEP
+from dyngrasp.sim.world import TIME_STEP
 
 COLLECT_VERSION = 2
 #: Outcome codes of an attempt.
@@ -107,7 +109,7 @@ class CollectConfig:
     settle_s: float = 0.1
     approach_s: float = 1.0
     close_min_s: float = 0.1
-    close_extra_s: float = 0.1
+    close_extra_s: float = CLOSE_EXTRA_S
     lift_m: float = 0.1
     lift_s: float = 1.0
     hold_s: float = 0.25
@@ -204,9 +206,9 @@ class MovingPadGripper(FloatingGripper):
         super().__init__(robot, object_name, model)
         c = self.client
         p.removeBody(self.pad, physicsClientId=c)
-        half = [s / 2 for s in PAD_SIZE]
+        half = [s / 2 for s in PAD_SIZE_M]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
-        self.pad = p.createMultiBody(PAD_MASS, col, -1, [0, 0, half[2]], physicsClientId=c)
+        self.pad = p.createMultiBody(PAD_MASS_KG, col, -1, [0, 0, half[2]], physicsClientId=c)
         p.changeDynamics(self.pad, -1, lateralFriction=PAD_FRICTION, physicsClientId=c)
         p.setCollisionFilterPair(self.pad, self.floor, -1, -1, 0, physicsClientId=c)
         self.pad_constraint = p.createConstraint(
@@ -220,7 +222,7 @@ class MovingPadGripper(FloatingGripper):
         p.changeConstraint(
             self.pad_constraint,
             [float(xy[0]), float(xy[1]), self.pad_centre_z],
-            maxForce=PAD_MAX_FORCE,
+            maxForce=PAD_MAX_FORCE_N,
             physicsClientId=self.client,
         )
 
@@ -236,7 +238,7 @@ class MovingPadGripper(FloatingGripper):
 
     def _pad_top_z(self) -> float:
         pos = p.getBasePositionAndOrientation(self.pad, physicsClientId=self.client)[0]
-        return float(pos[2]) + PAD_SIZE[2] / 2
+        return float(pos[2]) + PAD_SIZE_M[2] / 2
 
     def _knocked_over(self) -> bool:
         """Has the object tipped over (its z axis more than TARGET_TIP_RAD from the
@@ -251,8 +253,7 @@ class MovingPadGripper(FloatingGripper):
 
     def closing_time_s(self, width_m: float, cfg: CollectConfig) -> float:
         """The controller's closing time (s) onto an object ``width_m`` (m) wide."""
-        travel = max(0.0, (self.robot.stroke_m - float(width_m)) / 2)
-        return max(cfg.close_min_s, travel / self.robot.finger_speed_mps + cfg.close_extra_s)
+        return max(cfg.close_min_s, self.robot.closing_time_s(width_m, cfg.close_extra_s))
 
     # ------------------------------------------------------------------ attempt
     def attempt(

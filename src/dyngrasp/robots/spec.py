@@ -21,6 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+#: Time (s) a grasp's close is given beyond the fingers' travel at their speed, for the
+#: grip to settle (the controller and the motion-aware data collection both use it).
+CLOSE_EXTRA_S = 0.1
+
 
 @dataclass(eq=False)
 class RobotSpec:
@@ -78,3 +82,10 @@ class RobotSpec:
     def dof(self) -> int:
         """Number of arm joints."""
         return len(self.arm_joints)
+
+    def closing_time_s(self, width_m: float, extra_s: float = CLOSE_EXTRA_S) -> float:
+        """Time (s) the fingers need to close from open onto an object ``width_m`` (m)
+        wide: each finger travels half the difference at ``finger_speed_mps``, plus
+        ``extra_s`` for the grip to settle."""
+        travel = max(0.0, (self.stroke_m - float(width_m)) / 2)
+        return travel / self.finger_speed_mps + extra_s

@@ -28,15 +28,18 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose, angle_between_rotations, quat_to_matrix, yaw_quat
 from dyngrasp.motions import ConveyorMotion, Task, slab_pose
 from dyngrasp.objects.models import object_model
+from dyngrasp.physical import (
+    GRAVITY_MPS2,
+    PAD_FRICTION,
+    PAD_MASS_KG,
+    PAD_MAX_FORCE_N,
+    PAD_SIZE_M,
+)
 from dyngrasp.robots import RobotSpec
 
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 150
-PAD_SIZE = (0.10, 0.10, 0.02)
-PAD_MASS = 0.1
-PAD_FRICTION = 1.0
 FINGER_FRICTION = 1.2
-PAD_MAX_FORCE = 500.0  # N, the constraint that drags the pad along its path
 #: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
 #: ``setJointMotorControlArray``), with the trajectory's velocity fed forward.
 ARM_POSITION_GAIN = 0.2
@@ -77,7 +80,7 @@ class World:
             self.client = connect_direct()
         c = self.client
         p.setTimeStep(TIME_STEP, physicsClientId=c)
-        p.setGravity(0, 0, -9.8, physicsClientId=c)
+        p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
         p.setPhysicsEngineParameter(
             numSolverIterations=SOLVER_ITERATIONS, enableConeFriction=1, physicsClientId=c
         )
@@ -116,13 +119,13 @@ class World:
 
     def _load_pad(self) -> None:
         c = self.client
-        half = [s / 2 for s in PAD_SIZE]
+        half = [s / 2 for s in PAD_SIZE_M]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
         vis = p.createVisualShape(
             p.GEOM_BOX, halfExtents=half, rgbaColor=[0.2, 0.2, 0.2, 1], physicsClientId=c
         )
         start = self.motion.position(0.0)
-        self.pad = p.createMultiBody(PAD_MASS, col, vis, start.tolist(), physicsClientId=c)
+        self.pad = p.createMultiBody(PAD_MASS_KG, col, vis, start.tolist(), physicsClientId=c)
         p.changeDynamics(self.pad, -1, lateralFriction=PAD_FRICTION, physicsClientId=c)
         p.setCollisionFilterPair(self.pad, self.floor, -1, -1, 0, physicsClientId=c)
         self.pad_constraint = p.createConstraint(
@@ -137,12 +140,12 @@ class World:
             physicsClientId=c,
         )
         p.changeConstraint(
-            self.pad_constraint, start.tolist(), maxForce=PAD_MAX_FORCE, physicsClientId=c
+            self.pad_constraint, start.tolist(), maxForce=PAD_MAX_FORCE_N, physicsClientId=c
         )
 
     def _load_target(self) -> int:
         m = self.target_model
-        pad_top = self.motion.position(0.0)[2] + PAD_SIZE[2] / 2
+        pad_top = self.motion.position(0.0)[2] + PAD_SIZE_M[2] / 2
         pos = self.motion.position(0.0).copy()
         pos[2] = pad_top - m.bottom_z + 1e-3
         q = yaw_quat(self.task.object_yaw_rad)
@@ -202,7 +205,7 @@ class World:
             self.t = self.step_count * TIME_STEP
             target = self.motion.position(self.t)
             p.changeConstraint(
-                self.pad_constraint, target.tolist(), maxForce=PAD_MAX_FORCE, physicsClientId=c
+                self.pad_constraint, target.tolist(), maxForce=PAD_MAX_FORCE_N, physicsClientId=c
             )
             p.stepSimulation(physicsClientId=c)
 
@@ -233,7 +236,7 @@ class World:
 
     def pad_top_z(self) -> float:
         pos, _ = p.getBasePositionAndOrientation(self.pad, physicsClientId=self.client)
-        return float(pos[2] + PAD_SIZE[2] / 2)
+        return float(pos[2] + PAD_SIZE_M[2] / 2)
 
     def lowest_point_z(self, body: int) -> float:
         return float(p.getAABB(body, -1, physicsClientId=self.client)[0][2])
