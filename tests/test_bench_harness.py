@@ -5,12 +5,14 @@ import sqlite3
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import pytest
 
 from dyngrasp.bench.report import report, wilson
-from dyngrasp.bench.runner import build_grid, run_sweep
+from dyngrasp.bench.runner import TrialSpec, build_grid, run_sweep
 from dyngrasp.bench.store import ResultStore
+from dyngrasp.errors import DyngraspError
 
 OPTS = {"object_kind": "primitive"}
 
@@ -47,10 +49,22 @@ def test_sweep_resumes_and_reports(tmp_path):
         assert (tmp_path / "rep" / f).stat().st_size > 0
 
 
+def _crashing_grid() -> list[TrialSpec]:
+    """One trial whose options fail inside the worker (a spec the grid would refuse)."""
+    [spec] = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, OPTS)
+    return [replace(spec, tid="crashes", options={"object_kind": "nope"})]
+
+
+def test_the_grid_refuses_an_invalid_option():
+    with pytest.raises(DyngraspError, match="object_kind must be one of mesh, primitive"):
+        build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
+    with pytest.raises(DyngraspError, match="unknown trial option 'pose_noise'"):
+        build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"pose_noise": 1.0})
+
+
 def test_a_crashing_trial_is_recorded_not_lost(tmp_path):
     db = tmp_path / "r.sqlite"
-    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
-    run_sweep(grid, str(db), workers=1, quiet=True)
+    run_sweep(_crashing_grid(), str(db), workers=1, quiet=True)
     store = ResultStore(db)
     [row] = store.results()
     store.close()
@@ -115,7 +129,7 @@ def test_ray_backend_runs_a_sweep(tmp_path):
 
 def test_rerun_failures_runs_crashed_trials_again(tmp_path):
     db = tmp_path / "r.sqlite"
-    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
+    grid = _crashing_grid()
     run_sweep(grid, str(db), workers=1, quiet=True)
     again = run_sweep(grid, str(db), workers=1, quiet=True, rerun_failures=True)
     assert again["ran"] == 1 and again["rows"] == 1
@@ -125,9 +139,7 @@ def test_off_protocol_trials_feed_the_beyond_report_not_table1(tmp_path):
     db = tmp_path / "r.sqlite"
     paper = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
     noisy = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, {**OPTS, "pose_noise_mm": 5.0})
-    fast = build_grid(
-        ["ur5"], ["linear"], ["simple"], ["cube"], 2, {**OPTS, "speed_scale": 2.0}, speed_scale=2.0
-    )
+    fast = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, {**OPTS, "speed_scale": 2.0})
     assert fast[0].task["speed_mps"] == pytest.approx(2 * paper[0].task["speed_mps"])
     run_sweep(paper + noisy + fast, str(db), workers=1, quiet=True)
     stored = ResultStore(db)

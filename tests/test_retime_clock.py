@@ -56,5 +56,5 @@ def test_budget_clock_charges_the_papers_costs_and_measured_charges_wall_time():
     assert m.charged_s == pytest.approx(0.02)
     with pytest.raises(DyngraspError, match="unknown clock"):
         ComputeClock("wall")
-    with pytest.raises(DyngraspError, match="clock-scale"):
+    with pytest.raises(DyngraspError, match="clock scale must be > 0"):
         ComputeClock("measured", scale=0)

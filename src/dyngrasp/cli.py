@@ -124,31 +124,17 @@ def _task_from_args(a):
     return sample_tasks(a.robot, a.scenario, [a.object], a.seed + 1, 0, a.speed_scale)[a.seed]
 
 
+def _option_values(a) -> dict:
+    """Every trial option's value from the parsed flags."""
+    from dyngrasp.options import OPTIONS
+
+    return {o.name: getattr(a, o.name) for o in OPTIONS}
+
+
 def _options(a, video: str | None):
-    from dyngrasp.pipeline.trial import TrialOptions
+    from dyngrasp.options import TrialOptions, trial_values
 
-    return TrialOptions(
-        method=a.method,
-        predictor=a.predictor,
-        clock=a.clock,
-        clock_scale=a.clock_scale,
-        object_kind=a.objects,
-        video=video,
-        **_perception_options(a, everything=True),
-    )
-
-
-def _perception_options(a, everything: bool = False) -> dict:
-    """The pose sensor's TrialOptions from the flags; only those that differ from the
-    paper's sensor unless ``everything`` (so sweeps of the paper's protocol keep their ids)."""
-    values = {
-        "pose_rate_hz": (a.pose_rate_hz, 5.0),
-        "pose_noise_mm": (a.pose_noise_mm, 0.0),
-        "pose_noise_deg": (a.pose_noise_deg, 0.0),
-        "pose_latency_ms": (a.pose_latency_ms, 0.0),
-        "pose_dropout": (a.pose_dropout, 0.0),
-    }
-    return {k: v for k, (v, default) in values.items() if everything or v != default}
+    return TrialOptions(method=a.method, video=video, **trial_values(_option_values(a)))
 
 
 def cmd_run(a) -> None:
@@ -276,16 +262,8 @@ def cmd_sweep(a) -> None:
         _names_arg(a.method, list(METHODS), "method", TABLE1_METHODS),
         objects,
         a.trials,
-        options={
-            "predictor": a.predictor,
-            "clock": a.clock,
-            "clock_scale": a.clock_scale,
-            "object_kind": a.objects,
-            **_perception_options(a),
-            **({"speed_scale": a.speed_scale} if a.speed_scale != 1.0 else {}),
-        },
+        options=_option_values(a),
         task_file=a.task_file,
-        speed_scale=a.speed_scale,
     )
     stats = run_sweep(
         grid,
@@ -353,40 +331,21 @@ def _check_writable(path: str) -> None:
 
 # ---------------------------------------------------------------------------- parser
 def _add_trial_options(s: argparse.ArgumentParser) -> None:
+    from dyngrasp.options import METHOD
+
     s.add_argument(
-        "--method", default="rm", help="rm, reach, motion, baseline, noseed, nopred, rm+, simple"
+        METHOD.cli_flag, default=METHOD.default, type=METHOD.parse, help=METHOD.describe()
     )
-    s.add_argument("--predictor", default="kf", help="kf, kf-cv, kf-ca, cv, lstm, none, oracle")
     _add_run_options(s)
     s.add_argument("--json", action="store_true")
 
 
 def _add_run_options(s: argparse.ArgumentParser) -> None:
-    """Options shared by a single trial and a sweep: clock, objects, sensor, speeds."""
-    s.add_argument("--clock", default="budget", choices=["budget", "measured"])
-    s.add_argument("--clock-scale", type=_positive_float, default=1.0)
-    s.add_argument(
-        "--objects",
-        default="mesh",
-        choices=["mesh", "primitive"],
-        help="YCB meshes or procedural stand-ins",
-    )
-    s.add_argument("--pose-rate-hz", type=_positive_float, default=5.0, help="sensor frame rate")
-    s.add_argument(
-        "--pose-noise-mm", type=_nonnegative_float, default=0.0, help="position noise, std/axis"
-    )
-    s.add_argument(
-        "--pose-noise-deg", type=_nonnegative_float, default=0.0, help="rotation noise, std/axis"
-    )
-    s.add_argument(
-        "--pose-latency-ms", type=_nonnegative_float, default=0.0, help="capture-to-controller"
-    )
-    s.add_argument(
-        "--pose-dropout", type=_probability, default=0.0, help="probability a frame is lost"
-    )
-    s.add_argument(
-        "--speed-scale", type=_positive_float, default=1.0, help="multiplies every conveyor speed"
-    )
+    """Every trial option's flag (:data:`dyngrasp.options.OPTIONS`)."""
+    from dyngrasp.options import OPTIONS
+
+    for o in OPTIONS:
+        s.add_argument(o.cli_flag, dest=o.name, type=o.parse, default=o.default, help=o.describe())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -489,7 +448,6 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run again the trials recorded as crashed or wall_limit",
     )
-    k.add_argument("--predictor", default="kf")
     _add_run_options(k)
     k.add_argument("--problems", type=_positive_int, default=200)
     k.add_argument("--noise-mm", type=float, default=0.0)

@@ -1,11 +1,11 @@
 """Beyond the paper's protocol: success against conveyor speed, pose noise, sensor latency
 and cycle time, from the rows of a results database that ran with non-default options.
 
-Each row keeps the trial options that ran it (``options`` in its JSON; rows without it ran
-the paper's protocol). A curve varies one factor with every other at the paper's value;
-the paper's protocol is the curve's point at the default value, so the trials of Table I
-serve there too. Curves are drawn for the linear scenario, per robot and method, with
-Wilson 95% intervals.
+Each row keeps the trial options that ran it (``options`` in its JSON, absent ones at
+their defaults: :mod:`dyngrasp.options`). A curve varies one factor with every other at
+its default; the default protocol (Table I's) is the curve's point at the default value,
+so the trials of Table I serve there too. Curves are drawn for the linear scenario, per
+robot and method, with Wilson 95% intervals.
 """
 
 from __future__ import annotations
@@ -16,32 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.bench.report import summarise, wilson
+from dyngrasp.options import defaults, departures
 from dyngrasp.paths import atomic_write_text
-
-#: The paper's protocol, as trial options (absent keys take these values). The object
-#: models (meshes or primitives) are a fidelity choice of the sweep, not a factor.
-PAPER_OPTIONS: dict[str, object] = {
-    "predictor": "kf",
-    "clock": "budget",
-    "clock_scale": 1.0,
-    "pose_rate_hz": 5.0,
-    "pose_noise_mm": 0.0,
-    "pose_noise_deg": 0.0,
-    "pose_latency_ms": 0.0,
-    "pose_dropout": 0.0,
-    "speed_scale": 1.0,
-}
 
 
 def options_of(row: dict) -> dict:
-    """The row's trial options with every absent one at the paper's value."""
-    return {**PAPER_OPTIONS, **(row.get("options") or {})}
+    """The row's trial options with every absent one at its default."""
+    return {**defaults(), **(row.get("options") or {})}
 
 
 def differs(row: dict) -> set[str]:
-    """The options in which ``row`` departs from the paper's protocol."""
-    opts = options_of(row)
-    return {k for k, v in PAPER_OPTIONS.items() if opts[k] != v}
+    """The options in which ``row`` departs from the default protocol (Table I's)."""
+    return departures(row.get("options"))
 
 
 def is_paper_protocol(row: dict) -> bool:

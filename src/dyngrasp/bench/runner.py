@@ -20,15 +20,15 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import wait
 
-from dyngrasp import __version__
 from dyngrasp.bench.store import ResultStore, trial_id
 from dyngrasp.errors import DyngraspError
 from dyngrasp.motions import Task, read_tasks, sample_tasks
+from dyngrasp.options import TrialOptions, complete, id_options, trial_values
+from dyngrasp.pipeline.result import TrialResult
 
 #: Seed of the tasks of every sweep that has no task file (documented, fixed).
 BENCH_SEED = 2021
 DEFAULT_WALL_LIMIT_S = 600.0
-SWEEP_FAILURES = ("crashed", "wall_limit")
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -41,10 +41,6 @@ class TrialSpec:
     options: dict = field(default_factory=dict)
 
 
-#: Sweep options that shape the tasks rather than the trial (recorded, not passed on).
-TASK_OPTIONS = ("speed_scale",)
-
-
 def build_grid(
     robots: list[str],
     scenarios: list[str],
@@ -53,12 +49,16 @@ def build_grid(
     trials: int,
     options: dict | None = None,
     task_file: str | None = None,
-    speed_scale: float = 1.0,
 ) -> list[TrialSpec]:
     """The trials of a sweep, in a fixed order (task-major, so partial sweeps are balanced).
-    ``speed_scale`` multiplies the sampled tasks' conveyor speeds (the task lines record
-    the speeds, so the trial ids differ from the unscaled ones)."""
-    options = dict(options or {})
+
+    ``options`` are trial options by name (absent ones at their defaults); each spec keeps
+    :func:`dyngrasp.options.id_options` of them. The ``"task"``-stage ``speed_scale``
+    multiplies the sampled tasks' conveyor speeds (the task lines record the speeds, so
+    the trial ids differ from the unscaled ones); a task file's tasks are run as they are.
+    """
+    recorded = id_options(options or {})
+    speed_scale = complete(options or {})["speed_scale"]
     if task_file:
         tasks: list[tuple[int, Task]] = list(enumerate(read_tasks(task_file)))
     else:
@@ -71,38 +71,21 @@ def build_grid(
     for index, task in tasks:
         d = task.to_dict()
         for m in methods:
-            grid.append(TrialSpec(trial_id(d, m, options), index, d, m, options))
+            grid.append(TrialSpec(trial_id(d, m, recorded), index, d, m, recorded))
     return grid
 
 
 def _failed_result(spec: TrialSpec, reason: str, wall_s: float) -> dict:
-    return {
-        **spec.task,
-        "method": spec.method,
-        "success": False,
-        "grasp_time_s": None,
-        "sim_time_s": 0.0,
-        "num_grasp_switches": 0,
-        "num_ik_calls": 0,
-        "num_replans": 0,
-        "failure_reason": reason,
-        "planner_ms_p50": None,
-        "planner_ms_p99": None,
-        "cycle_ms_p50": None,
-        "cycle_ms_p99": None,
-        "wall_s": round(wall_s, 3),
-        "version": __version__,
-    }
+    return TrialResult.failed(spec.task, spec.method, reason, wall_s).to_dict()
 
 
 def run_spec(spec: TrialSpec) -> dict:
     """Run one trial; an exception becomes a ``crashed`` result (with the error's last line)."""
-    from dyngrasp.pipeline.trial import TrialOptions, run_trial
+    from dyngrasp.pipeline.trial import run_trial
 
     t0 = time.perf_counter()
     try:
-        run = {k: v for k, v in spec.options.items() if k not in TASK_OPTIONS}
-        opts = TrialOptions(method=spec.method, **run)
+        opts = TrialOptions(method=spec.method, **trial_values(spec.options))
         return run_trial(Task.from_dict(spec.task), opts).to_dict()
     except Exception as e:  # noqa: BLE001  (a crashed trial is a result, not a sweep failure)
         r = _failed_result(spec, "crashed", time.perf_counter() - t0)

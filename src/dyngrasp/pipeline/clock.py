@@ -30,7 +30,7 @@ class ComputeClock:
         if self.mode not in CLOCK_MODES:
             raise DyngraspError(f"unknown clock {self.mode!r}: choose budget or measured")
         if not self.scale > 0:
-            raise DyngraspError(f"--clock-scale must be > 0, got {self.scale}")
+            raise DyngraspError(f"clock scale must be > 0, got {self.scale}")
 
     def start_cycle(self) -> None:
         self.charged_s = 0.0

@@ -16,18 +16,19 @@ IK seeds all derive from ``task.seed`` (the measured clock excepted).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from dyngrasp import __version__
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose
 from dyngrasp.motions import Task
+from dyngrasp.options import TrialOptions
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
 from dyngrasp.pipeline.methods import GraspFilter, Method, get_method, make_grasps
+from dyngrasp.pipeline.result import TrialResult
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import make_predictor
@@ -39,59 +40,6 @@ from dyngrasp.sim.world import TIME_STEP, World
 MONITOR_EVERY_STEPS = 8
 SENSOR_STREAM = 7
 """The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
-
-
-@dataclass(frozen=True)
-class TrialOptions:
-    """How to run a trial (not what the trial is: that is the task)."""
-
-    method: str = "rm"
-    predictor: str = "kf"
-    clock: str = "budget"
-    clock_scale: float = 1.0
-    object_kind: str = "mesh"
-    pose_rate_hz: float = 5.0
-    pose_noise_mm: float = 0.0
-    pose_noise_deg: float = 0.0
-    pose_latency_ms: float = 0.0
-    pose_dropout: float = 0.0
-    video: str | None = None
-
-    def perception(self) -> PerceptionSpec:
-        """The pose sensor these options describe (SI units)."""
-        return PerceptionSpec(
-            rate_hz=self.pose_rate_hz,
-            noise_m=self.pose_noise_mm / 1e3,
-            noise_rad=float(np.radians(self.pose_noise_deg)),
-            latency_s=self.pose_latency_ms / 1e3,
-            dropout=self.pose_dropout,
-        )
-
-
-@dataclass(frozen=True)
-class TrialResult:
-    """The result contract of DESIGN.md: the task's fields plus these."""
-
-    task: dict
-    method: str
-    success: bool
-    grasp_time_s: float | None
-    sim_time_s: float
-    num_grasp_switches: int
-    num_ik_calls: int
-    num_replans: int
-    failure_reason: str | None
-    planner_ms_p50: float | None
-    planner_ms_p99: float | None
-    cycle_ms_p50: float | None
-    cycle_ms_p99: float | None
-    wall_s: float
-    version: str
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        task = d.pop("task")
-        return {**task, **d}
 
 
 def _percentile(x: list[float], q: float) -> float | None:
@@ -135,7 +83,6 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
         cycle_ms_p50=_percentile(s.cycle_ms, 50),
         cycle_ms_p99=_percentile(s.cycle_ms, 99),
         wall_s=round(time.perf_counter() - wall0, 3),
-        version=__version__,
     )
 
 

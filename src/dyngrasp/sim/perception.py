@@ -37,11 +37,11 @@ class PerceptionSpec:
 
     def __post_init__(self) -> None:
         checks = [
-            (self.rate_hz > 0, "--pose-rate-hz must be > 0"),
-            (self.noise_m >= 0, "--pose-noise-mm must be >= 0"),
-            (self.noise_rad >= 0, "--pose-noise-deg must be >= 0"),
-            (self.latency_s >= 0, "--pose-latency-ms must be >= 0"),
-            (0 <= self.dropout < 1, "--pose-dropout is a probability in [0, 1)"),
+            (self.rate_hz > 0, "rate_hz must be > 0"),
+            (self.noise_m >= 0, "noise_m must be >= 0"),
+            (self.noise_rad >= 0, "noise_rad must be >= 0"),
+            (self.latency_s >= 0, "latency_s must be >= 0"),
+            (0 <= self.dropout < 1, "dropout is a probability in [0, 1)"),
         ]
         for ok, message in checks:
             if not ok:

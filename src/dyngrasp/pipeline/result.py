@@ -1,0 +1,57 @@
+"""The result of one trial: the contract of every result row (DESIGN.md)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from dyngrasp import __version__
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """A trial's outcome: the task's fields plus these. Times in s (``sim_time_s`` and
+    ``grasp_time_s`` simulated, ``wall_s`` wall clock), planner and cycle percentiles in
+    ms of wall time; ``failure_reason`` is None on success."""
+
+    task: dict
+    method: str
+    success: bool
+    grasp_time_s: float | None
+    sim_time_s: float
+    num_grasp_switches: int
+    num_ik_calls: int
+    num_replans: int
+    failure_reason: str | None
+    planner_ms_p50: float | None
+    planner_ms_p99: float | None
+    cycle_ms_p50: float | None
+    cycle_ms_p99: float | None
+    wall_s: float
+    version: str = __version__
+
+    @classmethod
+    def failed(cls, task: dict, method: str, reason: str, wall_s: float) -> TrialResult:
+        """A trial that ended without running to its verdict (crashed, over its wall
+        limit): nothing measured."""
+        return cls(
+            task=task,
+            method=method,
+            success=False,
+            grasp_time_s=None,
+            sim_time_s=0.0,
+            num_grasp_switches=0,
+            num_ik_calls=0,
+            num_replans=0,
+            failure_reason=reason,
+            planner_ms_p50=None,
+            planner_ms_p99=None,
+            cycle_ms_p50=None,
+            cycle_ms_p99=None,
+            wall_s=round(wall_s, 3),
+        )
+
+    def to_dict(self) -> dict:
+        """The flat result row: the task's fields, then the result's."""
+        d = asdict(self)
+        task = d.pop("task")
+        return {**task, **d}
