@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.pipeline.clock import BUDGET_S, ComputeClock
+from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.planning.retime import ruckig_to_goal
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
@@ -44,16 +44,24 @@ def test_trajectory_holds_its_ends():
 
 
 def test_budget_clock_charges_the_papers_costs_and_measured_charges_wall_time():
+    """The paper's budget: 0.135 s per grasp ranking, 0.01 s per IK call, 0.14 s per motion
+    plan, whatever the calls really took; the measured clock charges wall time x scale."""
     c = ComputeClock("budget")
     c.start_cycle()
-    c.charge("rank", 0.001)
-    c.charge("ik", 0.001, count=10)
-    c.charge("plan", 0.5)
-    assert c.charged_s == pytest.approx(BUDGET_S["rank"] + 10 * BUDGET_S["ik"] + BUDGET_S["plan"])
+    assert c.charge("rank", 0.001) == pytest.approx(0.135)
+    assert c.charge("ik", 0.001, count=10) == pytest.approx(0.1)
+    assert c.charge("plan", 0.5) == pytest.approx(0.14)
+    assert c.charged_s == pytest.approx(0.135 + 10 * 0.01 + 0.14)
+    assert c.wall_s == {"rank": [0.001], "ik": [0.001], "plan": [0.5]}
+    c.start_cycle()
+    assert c.charged_s == 0.0
+    c.charge("ik", 0.2, count=3)
+    assert c.charged_s == pytest.approx(0.03)
     m = ComputeClock("measured", scale=2.0)
     m.start_cycle()
-    m.charge("plan", 0.01)
-    assert m.charged_s == pytest.approx(0.02)
+    assert m.charge("plan", 0.01) == pytest.approx(0.02)
+    m.charge("ik", 0.003, count=10)
+    assert m.charged_s == pytest.approx(0.02 + 0.006)
     with pytest.raises(DyngraspError, match="unknown clock"):
         ComputeClock("wall")
     with pytest.raises(DyngraspError, match="clock scale must be > 0"):
