@@ -25,7 +25,16 @@ def test_quaternion_matrix_round_trip_matches_scipy():
     back = matrix_to_quat(m)
     q_pos = np.where(q[:, 3:] < 0, -q, q)
     np.testing.assert_allclose(back, q_pos, atol=1e-9)
-    assert rng is not None
+    # Half turns (w = 0, trace -1) about random axes: the branches off the trace. Batch
+    # dimensions are kept.
+    axes = rng.normal(size=(2, 3, 3))
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    half = 2 * axes[..., :, None] * axes[..., None, :] - np.eye(3)
+    qh = matrix_to_quat(half)
+    assert qh.shape == (2, 3, 4)
+    np.testing.assert_allclose(np.abs(np.sum(qh[..., :3] * axes, axis=-1)), 1.0, atol=1e-9)
+    np.testing.assert_allclose(qh[..., 3], 0.0, atol=1e-9)
+    np.testing.assert_allclose(quat_to_matrix(qh), half, atol=1e-9)
 
 
 def test_quat_multiply_is_rotation_composition():
