@@ -1,3 +1,4 @@
+import csv
 import json
 import os
 import signal
@@ -7,6 +8,7 @@ import sys
 import time
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from dyngrasp.bench.report import report, wilson
@@ -44,7 +46,32 @@ def test_sweep_resumes_and_reports(tmp_path):
     assert sorted(_rows(db)) == sorted(s.tid for s in grid)
     table = report(str(db), str(tmp_path / "rep"))
     cell = table["ur5"]["simple"]["linear"]
-    assert cell["n"] == 2 and 0.0 <= cell["success"] <= 1.0
+    # The cell is the stored trials': success rate, the mean grasp time of the successful
+    # ones; the CSV adds the rate's Wilson interval.
+    store = ResultStore(db)
+    try:
+        rows = store.results()
+    finally:
+        store.close()
+    ok = [r for r in rows if r["success"]]
+    assert cell["n"] == 2
+    assert cell["success"] == len(ok) / 2
+    if ok:
+        assert cell["grasp_time_s"] == pytest.approx(np.mean([r["grasp_time_s"] for r in ok]))
+    else:
+        assert cell["grasp_time_s"] is None
+    with open(tmp_path / "rep" / "table1.csv", newline="") as f:
+        [line] = list(csv.DictReader(f))
+    assert (line["robot"], line["method"], line["scenario"], line["n"]) == (
+        "ur5",
+        "simple",
+        "linear",
+        "2",
+    )
+    assert float(line["success"]) == pytest.approx(len(ok) / 2)
+    lo, hi = wilson(len(ok), 2)
+    assert float(line["ci_low"]) == pytest.approx(lo, abs=1e-4)
+    assert float(line["ci_high"]) == pytest.approx(hi, abs=1e-4)
     for f in ["table1.md", "table1.csv", "per_object.md", "timing.md", "fig6.png"]:
         assert (tmp_path / "rep" / f).stat().st_size > 0
 
