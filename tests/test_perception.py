@@ -62,8 +62,26 @@ def test_a_noisy_late_sensor_still_drives_a_reproducible_trial():
     task = sample_tasks("ur5", "linear", ["mustard_bottle"], 1, 0)[0]
     opts = TrialOptions(method="rm+", pose_noise_mm=5.0, pose_latency_ms=100.0, pose_dropout=0.2)
     a, b = run_trial(task, opts), run_trial(task, opts)
-    assert a.success or a.failure_reason in FAILURE_REASONS
-    assert (a.success, a.grasp_time_s, a.sim_time_s) == (b.success, b.grasp_time_s, b.sim_time_s)
+    # The late, thinned, noisy frames reached the controller: it solved IK and planned a
+    # motion, and the trial ended in a verdict about the arm's attempt (without any pose
+    # it would only ever be "unreachable").
+    assert a.num_ik_calls > 0 and a.num_replans >= 1
+    assert a.success == (a.failure_reason is None)
+    attempted = set(FAILURE_REASONS) - {"unreachable", "timeout", "physics_error"}
+    assert a.success or a.failure_reason in attempted
+
+    def outcome(r):
+        return (
+            r.success,
+            r.failure_reason,
+            r.grasp_time_s,
+            r.sim_time_s,
+            r.num_grasp_switches,
+            r.num_ik_calls,
+            r.num_replans,
+        )
+
+    assert outcome(a) == outcome(b)
     exact = run_trial(task, TrialOptions(method="rm+"))
     assert exact.success, exact.failure_reason
     assert (exact.grasp_time_s, exact.sim_time_s) != (a.grasp_time_s, a.sim_time_s)
