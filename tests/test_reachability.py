@@ -23,6 +23,7 @@ from dyngrasp.reachability import (
 from dyngrasp.reachability.bench import roc_auc
 from dyngrasp.reachability.grid import (
     GRIDS,
+    QUICK_GRIDS,
     pose_coordinates,
     poses_from_coordinates,
     ray_poses,
@@ -109,9 +110,25 @@ def test_pruning_roll_independent_collisions_keeps_labels(robot):
         lab.close()
 
 
-@pytest.mark.parametrize("robot", ["ur5", "mico"])
-def test_roll_turns_the_last_joint(robot):
-    assert roll_sign(get_robot(robot)) in (1, -1)
+@pytest.mark.parametrize("robot,sign", [("ur5", 1), ("mico", -1)])
+def test_roll_turns_the_last_joint(robot, sign):
+    """Turning the last joint by ``sign * g`` turns the TCP by ``g`` about its own z (the
+    labeller turns the wrist for the roll axis so), the other sign does not."""
+    spec = get_robot(robot)
+    assert roll_sign(spec) == sign
+    rng = np.random.default_rng(11)
+    lo = np.where(spec.continuous, -np.pi, spec.lower)
+    hi = np.where(spec.continuous, np.pi, spec.upper)
+    q = rng.uniform(lo, hi, (20, spec.dof))
+    g = rng.uniform(0.2, np.pi - 0.2, 20) * rng.choice([-1, 1], 20)
+    turn = np.tile(np.eye(4), (20, 1, 1))
+    turn[:, 0, 0], turn[:, 0, 1] = np.cos(g), -np.sin(g)
+    turn[:, 1, 0], turn[:, 1, 1] = np.sin(g), np.cos(g)
+    for s, holds in ((sign, True), (-sign, False)):
+        turned = q.copy()
+        turned[:, -1] += s * g
+        err = np.abs(fk(spec, turned) - fk(spec, q) @ turn).max(axis=(1, 2))
+        assert np.all(err < 1e-9) if holds else np.all(err > 1e-3)
 
 
 def test_home_pose_is_reachable():
@@ -253,10 +270,17 @@ def test_quick_build_end_to_end(quick_stats, quick_dir, tmp_path):
     for robot, st in quick_stats.items():
         assert st["cells"] > 0 and 0.05 < st["reachable_fraction"] < 0.95
         meta = json.loads((quick_dir / f"{robot}.json").read_text())
-        for key in ("grid", "ik", "seed", "build_s", "version", "angle_scale_m", "quick"):
-            assert key in meta
         m = ReachabilityMap.load(robot, quick_dir)
-        assert m.grid.shape == m.sdf.shape
+        assert m.grid.shape == m.sdf.shape == m.labels.shape
+        # The sidecar records what was built: the coarse grid, the build's seed and IK,
+        # and the labels' statistics.
+        assert meta["quick"] is True and meta["seed"] == 0 and meta["version"] == 1
+        assert ReachGrid.from_dict(meta["grid"]) == m.grid == QUICK_GRIDS[robot] != GRIDS[robot]
+        assert meta["cells"] == st["cells"] == m.grid.size
+        assert meta["reachable_fraction"] == st["reachable_fraction"] == m.labels.mean()
+        assert meta["angle_scale_m"] == 0.15
+        want_ik = "analytic" if robot == "ur5" else "damped least squares"
+        assert meta["ik"]["method"].startswith(want_ik)
     # Resumed from the checkpoints: no chunk relabelled, identical map.
     again = build_reachability("ur5", quick=True, progress=False, out_dir=tmp_path)
     assert again["chunks_resumed"] == again["chunks"]
@@ -267,12 +291,16 @@ def test_quick_build_end_to_end(quick_stats, quick_dir, tmp_path):
 
 def test_quick_bench_and_plot(ur5_map, tmp_path):
     r = bench_reachability("ur5", n_poses=300, n_object_poses=10, reach_map=ur5_map)
-    for key in ("auc", "lookup_us_100", "top10_ik_rate", "random10_ik_rate"):
-        assert np.isfinite(r[key])
-    assert r["auc"] > 0.8
+    assert (r["n_poses"], r["n_object_poses"], r["map_cells"]) == (300, 10, ur5_map.grid.size)
+    assert r["auc"] > 0.8 and r["auc_conveyor"] > 0.8
+    # Ranking by the map picks grasps IK reaches more often than picking at random.
+    assert r["top10_ik_rate"] > r["random10_ik_rate"]
+    assert r["top10_ik_rate"] >= 0.9
     out = plot_reachability("ur5", tmp_path / "slice.png", z=0.2, reach_map=ur5_map, check=30)
     assert (tmp_path / "slice.png").stat().st_size > 1000
-    assert out["check_agreement"] is not None
+    # The map's sign agrees with collision-free IK at most of the slice's checked points.
+    assert out["check_agreement"] >= 0.8
+    assert 0 < out["reachable_area_fraction"] < 1
     with pytest.raises(DyngraspError):
         plot_reachability("ur5", tmp_path / "x.png", orientation="sideways", reach_map=ur5_map)
 
