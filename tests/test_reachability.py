@@ -308,8 +308,8 @@ def test_quick_bench_and_plot(ur5_map, tmp_path):
 # ---------------------------------------------------------------------- shipped maps
 @pytest.mark.parametrize("robot", ["ur5", "mico"])
 def test_shipped_maps(robot):
-    if not (MAP_DIR / f"{robot}.npz").exists():
-        pytest.skip("map not built")
+    """The maps ship with the package (data/reachability): a missing one fails here."""
+    assert (MAP_DIR / f"{robot}.npz").exists()
     m = ReachabilityMap.load(robot)
     spec = get_robot(robot)
     assert m.grid == GRIDS[robot]
