@@ -101,16 +101,41 @@ def test_quick_build_round_trips_through_load(quick_db):
     gs = load_grasp_database("ur5", "cube", root)
     assert len(gs) == QUICK_PLAN.keep and gs.robot == "ur5" and gs.object == "cube"
     assert gs.grasps.shape == (len(gs), 4, 4) and gs.pregrasps.shape == (len(gs), 4, 4)
-    assert np.all((gs.success_rate >= 0) & (gs.success_rate <= 1))
     assert np.all(np.diff(gs.success_rate) <= 0)  # most robust first
     db = read_grasp_database("ur5", "cube", root)
     assert np.all(db.trials >= QUICK_PLAN.stages[-1][1])
+    # A rate is successes / trials of that grasp: a whole number of successes.
+    successes = gs.success_rate * db.trials
+    np.testing.assert_allclose(successes, np.round(successes), atol=1e-9)
+    assert np.all((successes > -1e-9) & (successes < db.trials + 1e-9))
+    assert stats["success_rate_min"] == gs.success_rate.min()
+    assert stats["success_rate_mean"] == pytest.approx(gs.success_rate.mean())
+    assert stats["kept_trials_min"] == db.trials.min()
+    # Slip is the mean over successful trials: NaN exactly where none succeeded.
+    np.testing.assert_array_equal(np.isnan(db.slip_m), gs.success_rate == 0)
+    # Pre-grasps are the grasps backed off along their approach.
+    back = gs.grasps[:, :3, 3] - gs.pregrasps[:, :3, 3]
+    np.testing.assert_allclose(back, 0.075 * gs.grasps[:, :3, 2], atol=1e-9)
     path = database_path("ur5", "cube", root)
     with np.load(path, allow_pickle=False) as z:
-        assert set(z.files) >= {"grasps", "pregrasps", "success_rate", "trials", "width_m"}
+        assert set(z.files) == {
+            "grasps",
+            "pregrasps",
+            "success_rate",
+            "trials",
+            "width_m",
+            "slip_m",
+        }
     meta = json.loads(path.with_suffix(".json").read_text())
+    assert (meta["robot"], meta["object"], meta["version"]) == ("ur5", "cube", 1)
     assert meta["plan"]["candidates"] == QUICK_PLAN.candidates
-    assert {"noise", "physics", "built", "version", "validation"} <= set(meta)
+    assert meta["plan"]["stages"] == [[8, 1], [4, 2]]
+    assert meta["stats"]["trials_total"] == stats["trials_total"]
+    # The paper's noise: +-1 cm in x and y, +-20 degrees of yaw; 240 Hz physics.
+    assert meta["noise"] == pytest.approx({"xy_m": 0.01, "yaw_rad": np.deg2rad(20.0)})
+    assert meta["physics"]["time_step_s"] == pytest.approx(1 / 240)
+    assert meta["validation"]["trials_per_grasp"] == QUICK_PLAN.validation_trials
+    assert meta["validation"]["success"] == stats["validation_success"]
 
 
 def test_missing_database_names_the_build_command(tmp_path):
@@ -124,5 +149,12 @@ def test_show_reports_every_grasp_and_draws(quick_db, tmp_path):
     out = grasps_show("ur5", "cube", png=png, directory=root)
     json.dumps(out)
     assert out["count"] == QUICK_PLAN.keep == len(out["grasps"])
-    assert {"success_rate", "trials"} <= set(out["grasps"][0])
+    db = read_grasp_database("ur5", "cube", root)
+    gs = db.grasp_set
+    assert [g["success_rate"] for g in out["grasps"]] == gs.success_rate.tolist()
+    assert [g["trials"] for g in out["grasps"]] == db.trials.tolist()
+    assert [g["width_m"] for g in out["grasps"]] == gs.width_m.tolist()
+    np.testing.assert_array_equal([g["position"] for g in out["grasps"]], gs.grasps[:, :3, 3])
+    np.testing.assert_array_equal([g["approach"] for g in out["grasps"]], gs.grasps[:, :3, 2])
+    assert out["success_rate_min"] == gs.success_rate.min()
     assert png.stat().st_size > 1000
