@@ -177,19 +177,29 @@ def test_weights_round_trip_without_pickle(tmp_path):
 
 
 def test_shipped_models_load_and_predict():
+    """The shipped models (data/quality, full builds of 10,000 attempts) are tabulated for
+    the shipped databases, and learnt the protocol's physics: at 5 cm/s, a side grasp
+    succeeds when the object moves toward its palm, not when it moves away."""
     from dyngrasp.grasps.database import database_path, load_grasp_database
     from dyngrasp.quality.model import weights_path
 
-    found = 0
     for robot in ("ur5", "mico"):
         for name in ("mustard_bottle", "cube"):
-            if not (weights_path(robot, name).exists() and database_path(robot, name).exists()):
-                continue
-            found += 1
+            assert weights_path(robot, name).exists() and database_path(robot, name).exists()
             model = MotionAwareModel.load(robot, name)
             gs = load_grasp_database(robot, name)
-            p = model.predict(gs, 0.03, 1.0)
-            assert p.shape == (len(gs),) and np.all((p >= 0) & (p <= 1))
-            assert model.meta["collection"]["n_attempts"] > 0
-    if found == 0:
-        pytest.skip("no shipped motion-aware model yet")
+            assert model.has_table(gs)
+            assert not model.meta["quick"]
+            assert model.meta["collection"]["n_attempts"] == 10_000
+            np.testing.assert_allclose(
+                model.predict(gs, 0.03, 1.0), model.predict(gs, 0.03, 1.0, exact=True), atol=0.02
+            )
+            approach = gs.grasps[:, :3, 2]
+            side = np.flatnonzero(np.linalg.norm(approach[:, :2], axis=1) > 0.9)
+            assert len(side) >= 10
+            away = np.arctan2(approach[side, 1], approach[side, 0])
+            sides = gs.subset(side)
+            toward_p = model.predict(sides, 0.05, away + np.pi)
+            away_p = model.predict(sides, 0.05, away)
+            assert np.all(toward_p > away_p)
+            assert toward_p.mean() - away_p.mean() > 0.4
