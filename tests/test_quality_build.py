@@ -101,14 +101,31 @@ def test_quick_build_end_to_end(tmp_path):
     grasps = load_grasp_database("ur5", "cube")
     assert model.has_table(grasps)
     p = model.predict(grasps, 0.03, 1.0)
-    assert p.shape == (len(grasps),) and np.all((p >= 0) & (p <= 1))
+    assert p.shape == (len(grasps),)
+    np.testing.assert_allclose(p, model.predict(grasps, 0.03, 1.0, exact=True), atol=0.02)
+    # The sidecar's numbers are those of the attempts: outcome counts, positive rate, and
+    # the held-out confusion counts behind accuracy, FPR and FNR.
+    collection = meta["collection"]
+    assert sum(collection["outcomes"].values()) == 24
+    assert collection["positive_rate"] == collection["outcomes"]["success"] / 24
+    t = meta["train"]["test_metrics"]
+    assert t["tp"] + t["tn"] + t["fp"] + t["fn"] == t["n"] == meta["train"]["n_test"]
+    assert t["accuracy"] == pytest.approx((t["tp"] + t["tn"]) / t["n"])
+    if t["fp"] + t["tn"]:
+        assert t["fpr"] == pytest.approx(t["fp"] / (t["fp"] + t["tn"]))
+    if t["fn"] + t["tp"]:
+        assert t["fnr"] == pytest.approx(t["fn"] / (t["fn"] + t["tp"]))
+    # The benchmark reports the stored held-out metrics, averaged over its one object.
     bench = bench_motion_aware("ur5", directory=tmp_path, objects=["cube"], repeat=10)
-    for key in ("accuracy", "fpr", "fnr", "infer_us_100", "per_object", "facing_motion"):
-        assert key in bench
+    assert bench["objects"] == ["cube"] and bench["missing"] == []
+    assert bench["paper"] == {"accuracy": 0.963, "fpr": 0.017, "fnr": 0.117}
     row = bench["per_object"]["cube"]
-    for key in ("accuracy", "fpr", "fnr", "n_train", "n_test", "positive_rate"):
-        assert key in row
-    assert row["infer_us_100"] > 0
+    for key in ("accuracy", "fpr", "fnr"):
+        assert row[key] == t[key] == bench[key] == out[key]
+    assert (row["n_train"], row["n_test"]) == (meta["train"]["n_train"], t["n"])
+    assert row["positive_rate"] == collection["positive_rate"] == out["positive_rate"]
+    assert row["n_attempts"] == 24
+    assert row["facing_motion"]["data"] == meta["facing_motion_data"]
 
 
 def test_cli_attempts_reaches_the_build(monkeypatch, capsys):
