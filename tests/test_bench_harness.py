@@ -83,7 +83,7 @@ def _crashing_grid() -> list[TrialSpec]:
 
 
 def test_the_grid_refuses_an_invalid_option():
-    with pytest.raises(DyngraspError, match="object_kind must be one of mesh, primitive"):
+    with pytest.raises(DyngraspError, match="object_kind: unknown value 'nope': choose one of mesh, primitive"):
         build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
     with pytest.raises(DyngraspError, match="unknown trial option 'pose_noise'"):
         build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"pose_noise": 1.0})

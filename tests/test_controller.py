@@ -7,7 +7,7 @@ from dyngrasp.geometry import Pose
 from dyngrasp.grasps.database import load_grasp_database
 from dyngrasp.motions import sample_tasks
 from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
-from dyngrasp.pipeline.methods import GraspFilter, get_method
+from dyngrasp.pipeline.methods import get_method
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.prediction import make_predictor
 from dyngrasp.robots import get_robot
@@ -25,8 +25,7 @@ def _controller(config: ControllerConfig):
         "sugar_box",
         0.0,
         config=config,
-        filter_grasps=GraspFilter(get_method("rm"), robot, "sugar_box"),
-        rank_charged=True,
+        ranker=get_method("rm").make_ranker(robot, "sugar_box"),
     )
     return ctrl, scene, robot
 

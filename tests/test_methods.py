@@ -1,50 +1,104 @@
-import numpy as np
+from dataclasses import replace
 
-from dyngrasp.pipeline.methods import METHODS, TABLE1_METHODS, _merge_top, get_method
+import numpy as np
+import pytest
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.geometry import Pose
+from dyngrasp.grasps.database import load_grasp_database
+from dyngrasp.pipeline.config import ControllerConfig
+from dyngrasp.pipeline.methods import METHODS, TABLE1_METHODS, Method, get_method
+from dyngrasp.pipeline.rankers import (
+    FILTER_SIZE,
+    AllGrasps,
+    MergedRanker,
+    MotionAwareRanker,
+    RandomRanker,
+    ReachabilityRanker,
+    merge_top,
+)
+from dyngrasp.robots import get_robot
+
+
+def _config(name: str) -> ControllerConfig:
+    return replace(ControllerConfig(), **dict(get_method(name).controller))
 
 
 def test_table1_methods_are_flag_sets_of_rm():
     assert set(TABLE1_METHODS) <= set(METHODS)
     rm = get_method("rm")
-    assert rm.ranking == "rm" and rm.seeding and rm.predictor is None
-    assert get_method("noseed").ranking == "rm" and not get_method("noseed").seeding
+    assert rm.ranking == "rm" and rm.predictor is None and rm.controller == ()
+    assert _config("rm").seeding and not _config("noseed").seeding
+    assert get_method("noseed").ranking == "rm"
     assert get_method("nopred").ranking == "rm" and get_method("nopred").predictor == "none"
-    assert get_method("baseline").ranking == "random" and not get_method("baseline").rank_charged
-    assert all(get_method(m).rank_charged for m in ("rm", "reach", "motion"))
+    assert get_method("baseline").ranking == "random"
+
+
+def test_methods_are_checked_when_defined():
+    with pytest.raises(DyngraspError, match="unknown ranking 'best'"):
+        Method("x", "", ranking="best")
+    with pytest.raises(DyngraspError, match="unknown grasp source 'cad'"):
+        Method("x", "", grasps="cad")
+    with pytest.raises(DyngraspError, match="unknown controller parameter 'seeded'"):
+        Method("x", "", controller=(("seeded", False),))
+    with pytest.raises(DyngraspError, match="more_grasps takes a int"):
+        Method("x", "", controller=(("more_grasps", "9"),))
+    with pytest.raises(DyngraspError, match="unknown predictor 'kalman'"):
+        Method("x", "", predictor="kalman")
 
 
 def test_rm_takes_top_five_of_each_and_fills_overlaps():
     reach = np.array([0, 1, 2, 3, 4, 5, 6, 7])
     motion = np.array([10, 11, 12, 13, 14, 15])
-    assert sorted(_merge_top([reach, motion], 10)) == [0, 1, 2, 3, 4, 10, 11, 12, 13, 14]
-    overlap = _merge_top([reach, np.array([0, 1, 9, 8, 7, 20])], 10)
-    assert len(overlap) == len(set(overlap)) == 10
+    assert sorted(merge_top([reach, motion], 10)) == [0, 1, 2, 3, 4, 10, 11, 12, 13, 14]
+    overlap = merge_top([reach, np.array([0, 1, 9, 8, 7, 20])], 10)
+    assert overlap.tolist() == [0, 1, 2, 9, 3, 8, 4, 7, 5, 20]
 
 
 def test_rm_plus_is_rm_with_the_controller_improvements():
-    from dataclasses import replace
-
-    from dyngrasp.pipeline.controller import ControllerConfig
-
     plus, rm = get_method("rm+"), get_method("rm")
-    assert (plus.ranking, plus.seeding, plus.predictor) == (rm.ranking, rm.seeding, rm.predictor)
-    assert rm.controller == ()
-    cfg = replace(ControllerConfig(), **dict(plus.controller))
+    assert (plus.ranking, plus.predictor) == (rm.ranking, rm.predictor)
+    cfg = _config("rm+")
     assert cfg.horizon == "intercept" and cfg.estimate_now and cfg.hold_check_s > 0
-    assert cfg.more_grasps > 0
+    assert cfg.more_grasps > 0 and cfg.seeding
 
 
-def test_filter_returns_longer_rankings_on_request():
-    from dyngrasp.grasps.database import load_grasp_database
-    from dyngrasp.pipeline.methods import GraspFilter
-    from dyngrasp.robots import get_robot
+def test_only_the_model_rankings_are_charged():
+    robot = get_robot("ur5")
+    charged = {
+        name: get_method(name).make_ranker(robot, "sugar_box").charged
+        for name in ("rm", "reach", "motion", "baseline", "simple")
+    }
+    assert charged == {
+        "rm": True,
+        "reach": True,
+        "motion": True,
+        "baseline": False,
+        "simple": False,
+    }
 
+
+def test_rankings_are_what_they_say():
+    robot = get_robot("ur5")
     grasps = load_grasp_database("ur5", "sugar_box")
-    f = GraspFilter(get_method("rm"), get_robot("ur5"), "sugar_box")
-    from dyngrasp.geometry import Pose
-
     pose, vel = Pose((0.5, 0.1, 0.05)), np.array([0.03, 0.0, 0.0])
-    ten = f(grasps, pose, vel, np.random.default_rng(0))
-    forty = f(grasps, pose, vel, np.random.default_rng(0), size=40)
-    assert len(ten) == 10 and len(forty) == 40 == len(set(forty.tolist()))
-    np.testing.assert_array_equal(forty[:10], ten)
+    rng = np.random.default_rng(0)
+    reach, motion = ReachabilityRanker(robot), MotionAwareRanker(robot, "sugar_box")
+    obj = pose.matrix()
+    r_top = reach.rank(grasps, pose, vel, rng)
+    assert len(r_top) == FILTER_SIZE
+    scores = reach.scores(grasps, obj, vel)
+    # the top ten by reachability score, and nothing outside them scores higher
+    assert scores[r_top].min() >= np.delete(scores, r_top).max()
+    m_top = motion.rank(grasps, pose, vel, rng)
+    merged = MergedRanker([reach, motion]).rank(grasps, pose, vel, rng)
+    assert set(r_top[:5]) | set(m_top[:5]) <= set(merged.tolist())
+    assert len(set(merged.tolist())) == 10
+    # a longer ranking starts with the short one
+    forty = MergedRanker([reach, motion]).rank(grasps, pose, vel, rng, size=40)
+    assert len(set(forty.tolist())) == 40
+    np.testing.assert_array_equal(forty[:10], merged)
+    drawn = RandomRanker().rank(grasps, pose, vel, np.random.default_rng(1))
+    again = RandomRanker().rank(grasps, pose, vel, np.random.default_rng(1))
+    assert len(set(drawn.tolist())) == 10 and drawn.tolist() == again.tolist()
+    assert AllGrasps().rank(grasps, pose, vel, rng, size=3).tolist() == list(range(len(grasps)))

@@ -5,10 +5,10 @@ from dyngrasp.grasps.geometric import geometric_grasps
 from dyngrasp.motions import ConveyorMotion, sample_tasks
 from dyngrasp.objects.models import object_model
 from dyngrasp.planning.bench import place_target, plan_change, pregrasp_goal, scene_for_task
+from dyngrasp.planning.collision import EDGE_STEP_RAD, EdgeChecker, edge_configurations
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
-from dyngrasp.planning.scene import EDGE_STEP_RAD, edge_configurations
-from dyngrasp.planning.shortcut import EdgeChecker, path_length, shortcut
+from dyngrasp.planning.shortcut import path_length, shortcut
 from dyngrasp.robots import get_robot
 
 UR5 = get_robot("ur5")

@@ -133,7 +133,7 @@ def test_compiled_edge_check_matches_its_configurations(robot, spheres):
     """The compiled edge check says free exactly when every configuration of
     ``edge_configurations`` is, and in collision after checking up to the first that is
     not (bisection order), with or without the sphere filter."""
-    from dyngrasp.planning.scene import edge_configurations
+    from dyngrasp.planning.collision import edge_configurations
 
     spec = get_robot(robot)
     rng = np.random.default_rng(3)

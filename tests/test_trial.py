@@ -91,7 +91,7 @@ def test_run_from_a_task_file_prints_the_result_contract(tmp_path, capsys):
         (["run", "--robot", "kuka"], "unknown robot 'kuka'"),
         (["run", "--object", "banana"], "unknown object 'banana'"),
         (["run", "--scenario", "spiral"], "unknown scenario 'spiral'"),
-        (["run", "--method", "magic"], "unknown method 'magic'"),
+        (["run", "--method", "magic"], "unknown value 'magic': choose one of rm, reach"),
         (["run", "--predictor", "crystal-ball"], "crystal-ball"),
         (["run", "--video", "/nonexistent/dir/v.mp4"], "does not exist"),
         (

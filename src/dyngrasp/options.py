@@ -19,6 +19,7 @@ A *protocol* is a named set of option values; :func:`check_values` validates one
 from __future__ import annotations
 
 import math
+from argparse import ArgumentTypeError
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, make_dataclass
 from typing import Any
@@ -85,7 +86,7 @@ class Option:
         names = self.names()
         if names is not None:
             if value not in names:
-                return f"must be one of {', '.join(names)}, got {value!r}"
+                return f"unknown value {value!r}: choose one of {', '.join(names)}"
             return None
         if isinstance(value, bool) or not isinstance(value, int | float):
             return f"must be a number, got {value!r}"
@@ -102,14 +103,15 @@ class Option:
         return None
 
     def parse(self, text: str) -> Any:
-        """The value of ``text`` (a command-line word); ValueError naming the problem."""
+        """The value of ``text`` (a command-line word), for argparse's ``type=``: an
+        ``ArgumentTypeError`` naming the problem if it is not valid."""
         try:
             value = self.type(text)
         except ValueError:
-            raise ValueError(f"must be a {self.type.__name__}, got {text!r}") from None
+            raise ArgumentTypeError(f"must be a {self.type.__name__}, got {text!r}") from None
         problem = self.problem(value)
         if problem is not None:
-            raise ValueError(problem)
+            raise ArgumentTypeError(problem)
         return value
 
     def describe(self) -> str:
@@ -231,7 +233,7 @@ def check_values(values: Mapping[str, Any]) -> dict[str, Any]:
     for name, value in values.items():
         problem = option(name).problem(value)
         if problem is not None:
-            raise DyngraspError(f"trial option {name} {problem}")
+            raise DyngraspError(f"trial option {name}: {problem}")
     return dict(values)
 
 
@@ -278,7 +280,7 @@ def _perception(self):
 def _post_init(self) -> None:
     problem = METHOD.problem(self.method)
     if problem is not None:
-        raise DyngraspError(f"method {problem}")
+        raise DyngraspError(f"method: {problem}")
     check_values({o.name: getattr(self, o.name) for o in OPTIONS if o.stage == "trial"})
 
 

@@ -7,8 +7,10 @@ Keys: robot -> method -> scenario -> (success, grasp_time_s). Method names are o
 
 from __future__ import annotations
 
+from dyngrasp.pipeline.methods import TABLE1_METHODS
+
 SCENARIOS = ("linear", "obstacles", "slab", "zmotion", "varyspeed", "circular", "sinusoid")
-METHODS = ("rm", "reach", "motion", "baseline", "noseed", "nopred")
+METHODS = TABLE1_METHODS
 METHOD_LABELS = {
     "rm": "Ours (R+M)",
     "reach": "Ours (Reachability)",

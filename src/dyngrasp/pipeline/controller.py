@@ -26,8 +26,8 @@ finger speed (the paper's t'' = 0.1 s is shorter than any real parallel gripper 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -43,66 +43,18 @@ from dyngrasp.geometry import (
 from dyngrasp.grasps import GraspSet
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
 from dyngrasp.pipeline.clock import ComputeClock
+from dyngrasp.pipeline.config import ControllerConfig
+from dyngrasp.pipeline.rankers import FILTER_SIZE, AllGrasps, GraspRanker
+from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
 
-FILTER_BATCH = 10
-"""Grasps per batch when ``more_grasps`` looks further down the ranking (the filter's size)."""
 IK_RETRY_S = 1.0
 """A target that random IK seeds did not solve gets random seeds again after this long (s);
 meanwhile only its warm start and the arm's configuration seed it (numerical IK)."""
-
-
-@dataclass(frozen=True)
-class ControllerConfig:
-    """Parameters of Algorithm 1 (times in s, distances in m, angles in degrees)."""
-
-    horizon_far_s: float = 2.0
-    horizon_mid_s: float = 1.0
-    horizon_near_s: float = 0.0
-    far_m: float = 0.3
-    near_m: float = 0.1
-    approach_horizon_s: float = 1.0
-    close_follow_s: float = 0.1
-    cangrasp_backoff_factor: float = 1.1
-    cangrasp_angle_deg: float = 20.0
-    lift_m: float = 0.07
-    lift_s: float = 1.0
-    hold_s: float = 2.0
-    waypoint_dt_s: float = 0.05
-    #: Fraction of the final approach spent aligning with the pre-grasp before advancing.
-    align_fraction: float = 0.5
-    #: Largest joint step (rad) allowed between consecutive Cartesian waypoints' IK.
-    max_waypoint_jump_rad: float = 0.5
-    #: Penetration (m) tolerated between the open gripper and the target at the grasp.
-    grasp_margin_m: float = 0.003
-    #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
-    seeding: bool = True
-    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
-    #: binds first, so results do not depend on the machine's speed.
-    plan_time_s: float = 5.0
-    #: Prediction horizon of a tracking cycle: "steps", the paper's 2/1/0 s rule by the
-    #: distance to the pre-grasp; or "intercept", the time the arm needs to get there.
-    horizon: str = "steps"
-    #: Extrapolate the pose estimate to the present (the latest observation is
-    #: ``latency`` old) for the horizon and CANGRASP; off: the paper's latest observation.
-    #: "intercept": aim where the object will be this long (s) after the arm arrives, so
-    #: the object moves into the open hand rather than the hand onto the object.
-    intercept_lead_s: float = 0.5
-    estimate_now: bool = False
-    #: Also check, for this long (s) after a tracking motion arrives, the arm resting at
-    #: the pre-grasp against the target moving on (0: the motion's own duration only).
-    hold_check_s: float = 0.0
-    #: Lift by ``lift_m`` plus the conveyor's estimated rise over the lift and the hold
-    #: (off: ``lift_m`` in the world, which a rising conveyor eats into).
-    lift_over_rise: bool = False
-    #: When no filtered grasp is feasible, try up to this many further batches of
-    #: ``FILTER_BATCH`` grasps down the ranking (0: the paper, the filtered grasps only).
-    more_grasps: int = 0
 
 
 @dataclass(frozen=True)
@@ -114,13 +66,40 @@ class ArmState:
     qd: np.ndarray
 
 
+class Status(StrEnum):
+    """What a cycle found (ruckig's ``Result`` in spirit): every :class:`Command` says."""
+
+    #: No pose observed yet: nothing to predict from.
+    WAITING = "waiting"
+    #: A new trajectory toward the chosen grasp's pre-grasp.
+    TRACKING = "tracking"
+    #: None of the ranked grasps has a collision-free IK at its pre-grasp and grasp.
+    NO_REACHABLE_GRASP = "no_reachable_grasp"
+    #: A grasp was reachable but the planner found no path to its pre-grasp.
+    PLAN_FAILED = "plan_failed"
+    #: A path was found, but its timed trajectory meets the moving target (or, with
+    #: ``hold_check_s``, the arm resting at the pre-grasp would).
+    PATH_BLOCKED = "path_blocked"
+    #: CANGRASP held: the final approach (approach, close, lift, hold) is the trajectory.
+    APPROACHING = "approaching"
+    #: The final approach is committed: nothing is left to decide.
+    DONE = "done"
+
+    @property
+    def found_grasp(self) -> bool:
+        """Did this tracking cycle find a reachable grasp?"""
+        return self in (Status.TRACKING, Status.PLAN_FAILED, Status.PATH_BLOCKED)
+
+
 @dataclass(frozen=True)
 class Command:
-    """What a cycle decided. ``trajectory`` (absolute times) replaces the current one
-    ``compute_s`` seconds after the observation; ``close_at`` (s) is when to close the
-    hand; ``done_at`` (s) is when the grasp attempt is over and success can be judged."""
+    """What a cycle decided, and why (``status``). ``trajectory`` (absolute times; None:
+    keep the current one) replaces the current one ``compute_s`` seconds after the
+    observation; ``close_at`` (s) is when to close the hand; ``done_at`` (s) is when the
+    grasp attempt is over and success can be judged."""
 
     compute_s: float
+    status: Status
     trajectory: JointTrajectory | None = None
     close_at: float | None = None
     done_at: float | None = None
@@ -132,7 +111,8 @@ class ControllerStats:
     num_replans: int = 0
     num_grasp_switches: int = 0
     num_cycles: int = 0
-    reachable_cycles: int = 0
+    #: Cycles per status (:class:`Status` value -> count).
+    statuses: dict[str, int] = field(default_factory=dict)
     grasp_time_s: float | None = None
     cycle_ms: list[float] = field(default_factory=list)
     plan_ms: list[float] = field(default_factory=list)
@@ -146,10 +126,10 @@ def joint_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class DynamicGraspController:
     """Algorithm 1 for one target object.
 
-    ``grasps`` are in the object frame; ``filter_grasps(grasps, object_pose, velocity, rng)``
-    returns indices of the grasps to try this cycle (all by default), given the predicted
-    pose and the *estimated* velocity (m/s, world); ``rank_charged`` says whether filtering
-    is a ranking that the clock charges.
+    ``grasps`` are in the object frame; ``ranker`` (FilterGrasps; default every grasp)
+    picks the grasps to try each cycle at the predicted pose and the *estimated*
+    velocity; ``scene`` answers the collision checks, with the target and pad placed
+    where the predictor expects them.
     """
 
     def __init__(
@@ -157,13 +137,12 @@ class DynamicGraspController:
         robot: RobotSpec,
         grasps: GraspSet,
         predictor: Predictor,
-        scene: PlanningScene,
+        scene: CollisionChecker,
         object_name: str,
         object_bottom_z: float,
         config: ControllerConfig | None = None,
         clock: ComputeClock | None = None,
-        filter_grasps: Callable | None = None,
-        rank_charged: bool = False,
+        ranker: GraspRanker | None = None,
         seed: int = 0,
     ) -> None:
         self.robot = robot
@@ -174,8 +153,7 @@ class DynamicGraspController:
         self.object_bottom_z = object_bottom_z
         self.cfg = config or ControllerConfig()
         self.clock = clock or ComputeClock()
-        self.filter_grasps = filter_grasps or (lambda g, pose, vel, rng: np.arange(len(g)))
-        self.rank_charged = rank_charged
+        self.ranker = ranker or AllGrasps()
         self.rng = np.random.default_rng(seed)
         self._ik_warm: dict[tuple[int, bool], np.ndarray] = {}
         """The last IK solution of each (grasp index, is-grasp-not-pre-grasp) target, nearest
@@ -207,18 +185,19 @@ class DynamicGraspController:
     # ------------------------------------------------------------------ the loop
     def cycle(self, arm: ArmState) -> Command:
         """One iteration of Algorithm 1 at time ``arm.t``."""
-        if self.phase != "track" or not self.predictor.ready:
-            return Command(compute_s=0.0)
+        if self.phase != "track":
+            return Command(compute_s=0.0, status=Status.DONE)
+        if not self.predictor.ready:
+            return Command(compute_s=0.0, status=Status.WAITING)
         wall0 = time.perf_counter()
         self.clock.start_cycle()
         self.stats.num_cycles += 1
-        if self._can_grasp(arm):
-            cmd = self._plan_final_approach(arm)
-            if cmd is not None:
-                self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
-                return cmd
-        cmd = self._track(arm)
+        cmd = self._plan_final_approach(arm) if self._can_grasp(arm) else None
+        if cmd is None:
+            cmd = self._track(arm)
         self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
+        key = cmd.status.value
+        self.stats.statuses[key] = self.stats.statuses.get(key, 0) + 1
         return cmd
 
     def _horizon(self, arm: ArmState) -> float:
@@ -250,43 +229,46 @@ class DynamicGraspController:
             predicted = self.predictor.predict(self._horizon(arm))
         else:
             predicted = self.pose_at(t_goal)
-        reachable, traj = self._track_to(arm, predicted)
-        if traj is not None and self.cfg.horizon == "intercept":
+        status, traj = self._track_to(arm, predicted)
+        if traj is None:
+            return Command(compute_s=self.clock.charged_s, status=status)
+        if self.cfg.horizon == "intercept":
             # t = T_arm(pose(t)) by fixed-point iteration, one step per cycle: the next
             # cycle aims where the object will be when this motion arrives
             self.arrival_s = traj.end_time
-        self.stats.reachable_cycles += int(reachable)
-        if traj is None:
-            return Command(compute_s=self.clock.charged_s)
         self.trajectory = traj
         self.stats.num_replans += 1
-        return Command(compute_s=self.clock.charged_s, trajectory=traj)
+        return Command(compute_s=self.clock.charged_s, status=status, trajectory=traj)
 
-    def _track_to(self, arm: ArmState, predicted: Pose) -> tuple[bool, JointTrajectory | None]:
+    def _track_to(self, arm: ArmState, predicted: Pose) -> tuple[Status, JointTrajectory | None]:
         """Pick a grasp at the object's ``predicted`` pose and plan toward its pre-grasp;
-        returns (a reachable grasp was found, the trajectory or None)."""
+        returns (the cycle's status, the trajectory or None).
+
+        The ranker's ``FILTER_SIZE`` grasps are tried; with ``more_grasps`` = k, the
+        ranking is ``FILTER_SIZE * (k + 1)`` long and tried a batch of ``FILTER_SIZE`` at
+        a time until one has a reachable grasp."""
         obj = predicted.matrix()
         t_rank = time.perf_counter()
         velocity = self.predictor.velocity()
         extra = self.cfg.more_grasps
-        size = {"size": FILTER_BATCH * (1 + extra)} if extra else {}
-        ranked = np.asarray(self.filter_grasps(self.grasps, predicted, velocity, self.rng, **size))
-        if self.rank_charged:
+        size = FILTER_SIZE * (1 + extra)
+        ranked = np.asarray(self.ranker.rank(self.grasps, predicted, velocity, self.rng, size))
+        if self.ranker.charged:
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = None
-        for start in range(0, len(ranked) if extra else 1, FILTER_BATCH):
-            idx = ranked if not extra else ranked[start : start + FILTER_BATCH]
+        for start in range(0, len(ranked) if extra else 1, FILTER_SIZE):
+            idx = ranked if not extra else ranked[start : start + FILTER_SIZE]
             choice = self._pick_grasp(arm, obj, idx, predicted)
             if choice is not None:
                 break
         if choice is None:
-            return False, None
+            return Status.NO_REACHABLE_GRASP, None
         g, q_pre, _ = choice
         if self.current is not None and g != self.current:
             self.stats.num_grasp_switches += 1
         self.current = g
         self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
-        return True, self._plan_to(arm, q_pre)
+        return self._plan_to(arm, q_pre)
 
     def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
         """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None."""
@@ -333,10 +315,7 @@ class DynamicGraspController:
                 q_g = self._nearest_first(grs, q_pre)[0]
                 if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
                     continue
-                self.scene.margin = self.cfg.grasp_margin_m
-                ok = self.scene.free(q_g)[0]
-                self.scene.margin = 0.0
-                if ok:
+                if self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]:
                     best = (cost, int(idx[k]), q_pre, q_g)
                     break
         return None if best is None else best[1:]
@@ -346,8 +325,9 @@ class DynamicGraspController:
         sols = nearest_equivalent(self.robot, sols, ref)
         return sols[np.argsort(joint_distance(sols, ref))]
 
-    def _plan_to(self, arm: ArmState, goal: np.ndarray) -> JointTrajectory | None:
-        """Motion to ``goal`` starting where the arm will be when the plan takes effect.
+    def _plan_to(self, arm: ArmState, goal: np.ndarray) -> tuple[Status, JointTrajectory | None]:
+        """Motion to ``goal`` starting where the arm will be when the plan takes effect:
+        (TRACKING, the trajectory), or (PLAN_FAILED or PATH_BLOCKED, None).
 
         The seeded planner finds a collision-free path in the scene (the target at its
         predicted pose), seeded by the previous cycle's path unless seeding is off; the
@@ -360,15 +340,17 @@ class DynamicGraspController:
         seed = self.previous_path if self.cfg.seeding else None
         result = self.planner.plan(q0, goal, seed)
         traj = None
+        status = Status.PLAN_FAILED
         if result.path is not None:
             traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
+            status = Status.TRACKING
             if not self._trajectory_free(traj) or not self._rest_free(traj):
-                traj = None
+                traj, status = None, Status.PATH_BLOCKED
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
         if traj is not None:
             self.previous_path = result.path
-        return traj
+        return status, traj
 
     def _rest_free(self, traj: JointTrajectory) -> bool:
         """Is the arm, resting at the trajectory's end for ``hold_check_s`` after it, clear
@@ -479,6 +461,7 @@ class DynamicGraspController:
         self.stats.grasp_time_s = arm.t
         return Command(
             compute_s=self.clock.charged_s,
+            status=Status.APPROACHING,
             trajectory=traj,
             close_at=t_arrive,
             done_at=traj.end_time + cfg.hold_s,

@@ -26,8 +26,13 @@ from dyngrasp.geometry import Pose
 from dyngrasp.motions import Task
 from dyngrasp.options import TrialOptions
 from dyngrasp.pipeline.clock import ComputeClock
-from dyngrasp.pipeline.controller import ArmState, ControllerConfig, DynamicGraspController
-from dyngrasp.pipeline.methods import GraspFilter, Method, get_method, make_grasps
+from dyngrasp.pipeline.controller import (
+    ArmState,
+    ControllerConfig,
+    DynamicGraspController,
+    Status,
+)
+from dyngrasp.pipeline.methods import Method, get_method
 from dyngrasp.pipeline.result import TrialResult
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
@@ -93,7 +98,7 @@ def _camera_target(task: Task) -> tuple[float, float, float]:
 
 
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
-    grasps = make_grasps(method, task.object, robot, opts.object_kind)
+    grasps = method.make_grasps(task.object, robot, opts.object_kind)
     name = method.predictor or opts.predictor
     predictor = make_predictor(name, **_predictor_options(name, world, opts.perception()))
     return DynamicGraspController(
@@ -103,10 +108,9 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         scene,
         task.object,
         world.target_model.bottom_z,
-        config=replace(ControllerConfig(seeding=method.seeding), **dict(method.controller)),
+        config=replace(ControllerConfig(), **dict(method.controller)),
         clock=ComputeClock(opts.clock, opts.clock_scale),
-        filter_grasps=GraspFilter(method, robot, task.object),
-        rank_charged=method.rank_charged,
+        ranker=method.make_ranker(robot, task.object),
         seed=task.seed,
     )
 
@@ -188,7 +192,7 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
                 verdict = judge.judge_hold(world, was_lifted)
                 return verdict.success, verdict.failure_reason
             if done_at is None and world.t >= limit:
-                reached = ctrl.stats.reachable_cycles > 0
+                reached = any(Status(k).found_grasp for k in ctrl.stats.statuses)
                 return False, "timeout" if reached else "unreachable"
     except p.error:
         return False, "physics_error"

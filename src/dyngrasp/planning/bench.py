@@ -52,9 +52,10 @@ from dyngrasp.motions.task import Task
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import object_model
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
+from dyngrasp.planning.collision import EDGE_STEP_RAD
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene, scene_for_task
+from dyngrasp.planning.scene import PlanningScene, scene_for_task
 from dyngrasp.planning.shortcut import path_length
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.robots import RobotSpec, get_robot, nearest_equivalent, solve_ik

@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
+from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.retime import ruckig_to_goal
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.robots import RobotSpec
 
@@ -278,7 +278,7 @@ def retime_path(
     robot: RobotSpec,
     deviation_rad: float = BLEND_DEVIATION_RAD,
     dt: float = EXECUTION_DT,
-    scene: PlanningScene | None = None,
+    scene: CollisionChecker | None = None,
     ignore_target: bool = False,
 ) -> JointTrajectory:
     """The fastest trajectory along ``path`` (K, dof) (rad) from ``path[0]`` moving at
@@ -306,7 +306,7 @@ def _retime_along_path(
     robot: RobotSpec,
     deviation_rad: float = BLEND_DEVIATION_RAD,
     dt: float = EXECUTION_DT,
-    scene: PlanningScene | None = None,
+    scene: CollisionChecker | None = None,
     ignore_target: bool = False,
 ) -> JointTrajectory:
     """:func:`retime_path` by the time-optimal profile along the blended path."""
@@ -383,7 +383,7 @@ def _retime_along_path(
     return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
 
 
-def _blend_free(scene: PlanningScene, traj, ignore_target: bool, dt: float) -> bool:
+def _blend_free(scene: CollisionChecker, traj, ignore_target: bool, dt: float) -> bool:
     """Is the Ruckig blend free, sampled every ``dt`` and checked ``EDGE_STEP_RAD`` apart?"""
     t = np.append(np.arange(0.0, traj.duration, dt), traj.duration)
     pos = np.array([traj.at_time(tk)[0] for tk in t.tolist()])
@@ -462,7 +462,7 @@ def _sample(t0, geom, prof, b, x_b, blend, v0, dt) -> JointTrajectory:
 
 
 def trajectory_free(
-    scene: PlanningScene,
+    scene: CollisionChecker,
     traj: JointTrajectory,
     ignore_target: bool = False,
     step_rad: float = EDGE_STEP_RAD,

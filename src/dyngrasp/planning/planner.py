@@ -51,8 +51,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dyngrasp.planning import kernels
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
-from dyngrasp.planning.shortcut import EdgeChecker, shortcut
+from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker, EdgeChecker
+from dyngrasp.planning.shortcut import shortcut
 from dyngrasp.robots import RobotSpec
 
 #: A returned path is re-checked on a grid this many times finer than its edges were.
@@ -96,7 +96,7 @@ class SeededPlanner:
 
     def __init__(
         self,
-        scene: PlanningScene,
+        scene: CollisionChecker,
         robot: RobotSpec,
         rng: np.random.Generator | int | None = None,
         max_time_s: float = 0.25,

@@ -28,7 +28,6 @@ colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 from __future__ import annotations
 
 import gc
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -39,6 +38,7 @@ from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
 from dyngrasp.physical import PAD_SIZE_M
 from dyngrasp.planning import kernels
+from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.spheres import (
     SphereFilter,
     WorldPrimitives,
@@ -51,40 +51,11 @@ from dyngrasp.planning.spheres import (
 from dyngrasp.robots import RobotSpec
 from dyngrasp.robots.kinematics import chain, link_frames
 
-#: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
-EDGE_STEP_RAD = 0.05
 #: Clearance (m) the robot keeps from obstacles and the slab: the arm tracks its
 #: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
 STATIC_CLEARANCE_M = 0.005
 #: World groups of the sphere filter.
 _PAD, _TARGET, _STATIC, _ROBOT_BASE = 0, 1, 2, 10
-
-
-def edge_fractions(a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1):
-    """The fractions f (n,) of the configurations ``a + f (b - a)`` checked on the edge
-    a -> b at most ``step_rad`` (rad, max over joints) apart, endpoint ``a`` excluded and
-    ``b`` included, in bisection order (``b``, the midpoint, the quarter points, ...) so
-    a collision is found early.
-
-    With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
-    that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
-    n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
-    return _fractions(n * refine, refine)
-
-
-def edge_configurations(
-    a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD, refine: int = 1
-) -> np.ndarray:
-    """The configurations (n, dof) of :func:`edge_fractions`."""
-    s = edge_fractions(a, b, step_rad, refine)
-    return a + s[:, None] * (b - a)
-
-
-def _fractions(m: int, refine: int) -> np.ndarray:
-    order = kernels.bisection_order(m)
-    if refine > 1:
-        order = order[np.mod(order, refine) != 0]
-    return order / m
 
 
 _HEAP_SETTLED = False
@@ -103,15 +74,7 @@ def _settle_heap() -> None:
         _HEAP_SETTLED = True
 
 
-@dataclass(frozen=True)
-class SceneObject:
-    """A static body of the scene: an object name from the registry and its pose."""
-
-    object: str
-    pose: Pose
-
-
-class PlanningScene:
+class PlanningScene(CollisionChecker):
     """Collision checker for one robot. ``margin_m`` (m) is the penetration tolerated;
     ``spheres=False`` checks every configuration exactly (no sphere filter)."""
 
@@ -391,9 +354,19 @@ class PlanningScene:
             return np.zeros(len(q), np.int8)
         return self.spheres.status(q, ignore_target, self.margin)
 
-    def free(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
-        """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,)."""
+    def free(
+        self, q: np.ndarray, ignore_target: bool = False, margin_m: float | None = None
+    ) -> np.ndarray:
+        """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,), with
+        ``margin_m`` (m) of penetration tolerated (None: :attr:`margin`): the sphere
+        filter's verdicts, the exact check for the rest."""
         q = np.atleast_2d(q)
+        if margin_m is not None and margin_m != self.margin:
+            saved, self.margin = self.margin, margin_m
+            try:
+                return self.free(q, ignore_target)
+            finally:
+                self.margin = saved
         st = self.status(q, ignore_target)
         out = st > 0
         for i in np.flatnonzero(st == 0):
@@ -418,29 +391,16 @@ class PlanningScene:
         refine: int = 1,
         ignore_target: bool = False,
     ) -> tuple[bool, int]:
-        """(are all configurations of :func:`edge_fractions` free, how many were checked),
-        ``a`` itself not checked: in bisection order, stopping at the first in collision;
-        the sphere filter's verdicts stand, the rest get the exact check (compiled:
-        :func:`dyngrasp.planning.kernels.edge_free`)."""
+        """(are all configurations of :func:`~dyngrasp.planning.collision.edge_fractions`
+        free, how many were checked), ``a`` itself not checked: in bisection order,
+        stopping at the first in collision; the sphere filter's verdicts stand, the rest
+        get the exact check (compiled: :func:`dyngrasp.planning.kernels.edge_free`)."""
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
         args = self.kernel_args(ignore_target)
         ok, checked = kernels.edge_free(a, b, float(step_rad), int(refine), *args, self._work)
         self.checks += checked
         return bool(ok), int(checked)
-
-    def edge_free(self, a: np.ndarray, b: np.ndarray, ignore_target: bool = False) -> bool:
-        """Is the straight joint-space segment a -> b collision-free at ``EDGE_STEP_RAD``?"""
-        return (
-            bool(self.free(a, ignore_target)[0])
-            and self.edge_all_free(a, b, ignore_target=ignore_target)[0]
-        )
-
-    def path_free(self, path: np.ndarray, ignore_target: bool = False) -> bool:
-        """Are all edges of the waypoint path (K, dof) collision-free?"""
-        return all(
-            self.edge_free(path[i], path[i + 1], ignore_target) for i in range(len(path) - 1)
-        )
 
     def close(self) -> None:
         kernels.unregister_exact(self._exact_key)

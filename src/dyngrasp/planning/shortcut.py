@@ -1,4 +1,4 @@
-"""Path shortcutting in joint space against a :class:`~dyngrasp.planning.scene.PlanningScene`.
+"""Path shortcutting in joint space through an :class:`~dyngrasp.planning.collision.EdgeChecker`.
 
 A path is a waypoint array (K, dof) in radians, joined by straight joint-space edges.
 :func:`shortcut` first merges collinear waypoints and drops redundant ones greedily, then
@@ -15,43 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.planning.scene import EDGE_STEP_RAD, PlanningScene
-
-
-class EdgeChecker:
-    """Edge and configuration checks with a count of the configurations checked.
-
-    ``checks`` counts every configuration checked through this checker (the scene's own
-    ``checks`` counts those of every caller).
-    """
-
-    def __init__(
-        self, scene: PlanningScene, ignore_target: bool = False, step_rad: float = EDGE_STEP_RAD
-    ) -> None:
-        self.scene = scene
-        self.ignore_target = ignore_target
-        self.step_rad = step_rad
-        self.checks = 0
-
-    def free(self, q: np.ndarray) -> np.ndarray:
-        """Collision-free flags (N,) of configurations (N, dof)."""
-        q = np.atleast_2d(q)
-        self.checks += len(q)
-        return self.scene.free(q, self.ignore_target)
-
-    def edge_free(self, a: np.ndarray, b: np.ndarray, refine: int = 1) -> bool:
-        """Is the straight edge a -> b free at ``step_rad``? ``a`` is assumed free (it is
-        not checked); ``b`` is checked. ``refine`` > 1 checks only the configurations a
-        ``refine`` times finer grid adds (see :func:`~dyngrasp.planning.scene.edge_fractions`)."""
-        ok, examined = self.scene.edge_all_free(a, b, self.step_rad, refine, self.ignore_target)
-        self.checks += examined
-        return ok
-
-    def count(self, checked: int) -> None:
-        """Count ``checked`` configurations checked for this checker by compiled code
-        (here and in the scene's total)."""
-        self.checks += checked
-        self.scene.checks += checked
+from dyngrasp.planning.collision import CollisionChecker, EdgeChecker
 
 
 def path_length(path: np.ndarray) -> float:
@@ -81,7 +45,7 @@ def remove_redundant(path: np.ndarray, checker: EdgeChecker) -> np.ndarray:
 
 def shortcut(
     path: np.ndarray,
-    scene: PlanningScene | EdgeChecker,
+    scene: CollisionChecker | EdgeChecker,
     rng: np.random.Generator,
     iters: int = 8,
     ignore_target: bool = False,

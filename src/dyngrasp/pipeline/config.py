@@ -1,0 +1,74 @@
+"""The parameters of the dynamic grasping controller (Algorithm 1 of the paper)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from dyngrasp.errors import DyngraspError
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of Algorithm 1 (times in s, distances in m, angles in degrees)."""
+
+    horizon_far_s: float = 2.0
+    horizon_mid_s: float = 1.0
+    horizon_near_s: float = 0.0
+    far_m: float = 0.3
+    near_m: float = 0.1
+    approach_horizon_s: float = 1.0
+    close_follow_s: float = 0.1
+    cangrasp_backoff_factor: float = 1.1
+    cangrasp_angle_deg: float = 20.0
+    lift_m: float = 0.07
+    lift_s: float = 1.0
+    hold_s: float = 2.0
+    waypoint_dt_s: float = 0.05
+    #: Fraction of the final approach spent aligning with the pre-grasp before advancing.
+    align_fraction: float = 0.5
+    #: Largest joint step (rad) allowed between consecutive Cartesian waypoints' IK.
+    max_waypoint_jump_rad: float = 0.5
+    #: Penetration (m) tolerated between the open gripper and the target at the grasp.
+    grasp_margin_m: float = 0.003
+    #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
+    seeding: bool = True
+    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
+    #: binds first, so results do not depend on the machine's speed.
+    plan_time_s: float = 5.0
+    #: Prediction horizon of a tracking cycle: "steps", the paper's 2/1/0 s rule by the
+    #: distance to the pre-grasp; or "intercept", the time the arm needs to get there.
+    horizon: str = "steps"
+    #: Extrapolate the pose estimate to the present (the latest observation is
+    #: ``latency`` old) for the horizon and CANGRASP; off: the paper's latest observation.
+    #: "intercept": aim where the object will be this long (s) after the arm arrives, so
+    #: the object moves into the open hand rather than the hand onto the object.
+    intercept_lead_s: float = 0.5
+    estimate_now: bool = False
+    #: Also check, for this long (s) after a tracking motion arrives, the arm resting at
+    #: the pre-grasp against the target moving on (0: the motion's own duration only).
+    hold_check_s: float = 0.0
+    #: Lift by ``lift_m`` plus the conveyor's estimated rise over the lift and the hold
+    #: (off: ``lift_m`` in the world, which a rising conveyor eats into).
+    lift_over_rise: bool = False
+    #: When no filtered grasp is feasible, try up to this many further batches of
+    #: ``FILTER_SIZE`` grasps down the ranking (0: the paper, the filtered grasps only).
+    more_grasps: int = 0
+
+
+def check_overrides(overrides: dict[str, object]) -> None:
+    """DyngraspError unless every key of ``overrides`` is a :class:`ControllerConfig`
+    field and its value has the field's type."""
+    known = {f.name: f for f in fields(ControllerConfig)}
+    defaults = ControllerConfig()
+    for name, value in overrides.items():
+        if name not in known:
+            raise DyngraspError(
+                f"unknown controller parameter {name!r}: choose one of {', '.join(known)}"
+            )
+        default = getattr(defaults, name)
+        if type(value) is not type(default) and not (
+            isinstance(default, float) and type(value) is int
+        ):
+            raise DyngraspError(
+                f"controller parameter {name} takes a {type(default).__name__}, got {value!r}"
+            )

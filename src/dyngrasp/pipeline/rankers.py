@@ -1,0 +1,155 @@
+"""Grasp rankers: FilterGrasps of Algorithm 1, the grasps a cycle tries, best first.
+
+Each ranker answers :meth:`GraspRanker.rank` with the indices of at most ``size`` grasps
+of a grasp set, given the predicted object pose, the object's *estimated* velocity (m/s,
+world frame, from the predictor: never the true conveyor) and the trial's random
+generator. ``charged`` says whether the budget clock charges the ranking (the paper's
+0.135 s; a random draw or trying every grasp costs nothing).
+
+* :class:`ReachabilityRanker`: by the reachability map's value at each grasp's TCP pose;
+* :class:`MotionAwareRanker`: by the motion-aware quality network at the estimated motion;
+* :class:`MergedRanker`: the first ``size`` distinct grasps taking from several rankings
+  in turn (``rm``: the top 5 of each, filled to 10 when they overlap);
+* :class:`RandomRanker`: ``size`` grasps drawn at random each cycle (the baseline);
+* :class:`AllGrasps`: every grasp, in database order.
+
+:data:`RANKERS` builds each by name for a robot and object (a method's ``ranking``).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+import numpy as np
+
+from dyngrasp.geometry import Pose
+from dyngrasp.grasps import GraspSet
+from dyngrasp.robots import RobotSpec
+
+#: Grasps a cycle tries (the paper: 10), and the batch ``more_grasps`` takes down a ranking.
+FILTER_SIZE = 10
+
+
+class GraspRanker(ABC):
+    """The grasps to try this cycle, best first."""
+
+    #: Does the budget clock charge this ranking (0.135 s)?
+    charged: bool = False
+
+    @abstractmethod
+    def rank(
+        self,
+        grasps: GraspSet,
+        pose: Pose,
+        velocity: np.ndarray,
+        rng: np.random.Generator,
+        size: int = FILTER_SIZE,
+    ) -> np.ndarray:
+        """Indices (int, at most ``size``) into ``grasps`` at object pose ``pose``."""
+
+    def __call__(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        return self.rank(grasps, pose, velocity, rng, size)
+
+
+class ScoredRanker(GraspRanker):
+    """A ranking by a score per grasp, highest first (ties in database order)."""
+
+    charged = True
+
+    @abstractmethod
+    def scores(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """A score (N,) per grasp at the object pose ``obj`` (4, 4), higher is better."""
+
+    def order(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """Every grasp index, best first."""
+        return np.argsort(-self.scores(grasps, obj, velocity), kind="stable")
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        return self.order(grasps, pose.matrix(), velocity)[:size]
+
+
+class ReachabilityRanker(ScoredRanker):
+    """By the robot's reachability map at each grasp's TCP pose."""
+
+    def __init__(self, robot: RobotSpec) -> None:
+        from dyngrasp.reachability.lookup import ReachabilityMap
+
+        self.map = ReachabilityMap.load(robot.name)
+
+    def scores(self, grasps, obj, velocity) -> np.ndarray:
+        from dyngrasp.reachability.rank import grasp_reachability
+
+        return grasp_reachability(self.map, grasps, obj)
+
+
+class MotionAwareRanker(ScoredRanker):
+    """By the motion-aware quality network of the robot's gripper and the object, at the
+    estimated planar speed and direction of motion (object frame)."""
+
+    def __init__(self, robot: RobotSpec, object_name: str) -> None:
+        from dyngrasp.quality.model import MotionAwareModel
+
+        self.model = MotionAwareModel.load(robot.name, object_name)
+
+    def scores(self, grasps, obj, velocity) -> np.ndarray:
+        from dyngrasp.quality.features import direction_in_object_frame
+
+        speed = float(np.linalg.norm(velocity[:2]))
+        return self.model.predict(grasps, speed, direction_in_object_frame(velocity, obj))
+
+
+class MergedRanker(GraspRanker):
+    """The first ``size`` distinct grasps, taking from each ranking in turn."""
+
+    charged = True
+
+    def __init__(self, rankers: list[ScoredRanker]) -> None:
+        self.rankers = rankers
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        obj = pose.matrix()
+        return merge_top([r.order(grasps, obj, velocity) for r in self.rankers], size)
+
+
+class RandomRanker(GraspRanker):
+    """``size`` distinct grasps drawn at random (the trial's generator) each cycle."""
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        n = len(grasps)
+        return rng.choice(n, size=min(size, n), replace=False)
+
+
+class AllGrasps(GraspRanker):
+    """Every grasp, in the set's order, whatever ``size``."""
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        return np.arange(len(grasps))
+
+
+def merge_top(orders: list[np.ndarray], k: int) -> np.ndarray:
+    """The first k distinct indices taking from each ranked list in turn."""
+    out: list[int] = []
+    seen: set[int] = set()
+    pos = [0] * len(orders)
+    while len(out) < k and any(p < len(o) for p, o in zip(pos, orders, strict=True)):
+        for i, o in enumerate(orders):
+            while pos[i] < len(o) and int(o[pos[i]]) in seen:
+                pos[i] += 1
+            if pos[i] < len(o) and len(out) < k:
+                seen.add(int(o[pos[i]]))
+                out.append(int(o[pos[i]]))
+                pos[i] += 1
+    return np.array(out, dtype=int)
+
+
+RANKERS: dict[str, Callable[[RobotSpec, str], GraspRanker]] = {
+    "rm": lambda robot, obj: MergedRanker(
+        [ReachabilityRanker(robot), MotionAwareRanker(robot, obj)]
+    ),
+    "reach": lambda robot, obj: ReachabilityRanker(robot),
+    "motion": lambda robot, obj: MotionAwareRanker(robot, obj),
+    "random": lambda robot, obj: RandomRanker(),
+    "all": lambda robot, obj: AllGrasps(),
+}
+"""Ranker constructors by name, each taking (robot, object name)."""
