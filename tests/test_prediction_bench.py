@@ -29,7 +29,13 @@ def test_bench_json_has_exact_keys(tmp_path):
             assert list(per_h) == ["0.5", "1.0", "2.0"]
             for cell in per_h.values():
                 assert set(cell) == {"mean_mm", "p95_mm"}
-                assert np.isfinite(cell["mean_mm"]) and cell["p95_mm"] >= 0
+                # 5 mm of noise spreads the errors: millimetres, the tail above the mean.
+                assert 1.0 < cell["mean_mm"] < cell["p95_mm"]
+    for motion in MOTIONS:
+        kf = [result["kf"][motion][h]["mean_mm"] for h in ("0.5", "1.0", "2.0")]
+        assert kf[0] < kf[1] < kf[2]  # the filter's error grows with the horizon
+        # Finite differences of noisy positions are far worse than the filter.
+        assert result["cv"][motion]["1.0"]["mean_mm"] > 3 * kf[1]
     json.dumps(result)
     assert png.stat().st_size > 10_000
     assert "lstm" in format_table(result)
@@ -60,11 +66,19 @@ def test_quick_build_end_to_end(tmp_path):
         npz, meta_path = weights_paths(tmp_path, variant)
         meta = json.loads(meta_path.read_text())
         assert meta["variant"] == variant and meta["quick"] is True
-        for key in ("window", "horizons_s", "scale_m", "dataset", "seed", "epochs", "val_loss"):
-            assert key in meta
+        # The quick configuration of the variant: its window, the ten horizons 0.2 .. 2 s,
+        # two epochs of 20 sequences per family, and the best epoch's validation loss.
+        windows = {"clean": (25, 25), "noisy": (50, 10)}
+        assert (meta["window"], meta["min_window"]) == windows[variant]
+        assert meta["horizons_s"] == pytest.approx([0.2 * k for k in range(1, 11)])
+        assert (meta["epochs"], meta["seed"], meta["scale_m"]) == (2, 0, 0.1)
+        assert meta["dataset"]["n_sequences_per_family"] == 20
+        assert meta["val_loss"] == min(h["val_loss"] for h in meta["history"])
+        assert summary["variants"][variant]["val_loss"] == meta["val_loss"]
         with np.load(npz, allow_pickle=False) as data:
             assert data["out_w"].dtype == np.float32
         pred = LSTMPredictor(variant=variant, weights_dir=tmp_path)
+        assert (pred.model.window, pred.model.min_window) == windows[variant]
         for k in range(40):
             pred.update(0.2 * k, [0.4 + 0.01 * k, 0.0, 0.05, 0, 0, 0, 1])
         assert pred.source() == "lstm"
