@@ -4,9 +4,8 @@ import numpy as np
 import pytest
 
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose
 from dyngrasp.motions import sample_tasks, scenario_names
-from dyngrasp.robots import get_robot
+from dyngrasp.robots import fk, get_robot
 from dyngrasp.sim import judge
 from dyngrasp.sim.world import TIME_STEP, World
 
@@ -82,4 +81,6 @@ def test_gripper_opens_to_its_stroke_and_closes(ur5):
         w.step(480)
         q, _ = w.gripper_state()
         np.testing.assert_allclose(q, ur5.gripper_closed, atol=2e-3)
-        assert isinstance(w.tcp_pose(), Pose)
+        # The TCP is the robot's FK of the simulated arm (base at the world origin).
+        arm, _ = w.arm_state()
+        np.testing.assert_allclose(w.tcp_pose().matrix(), fk(ur5, arm), atol=1e-6)
