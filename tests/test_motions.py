@@ -98,7 +98,8 @@ def test_paper_speeds(robot, speeds):
 def test_varyspeed_start_speeds_match_paper():
     assert varyspeed_start_speed(0.03) == pytest.approx(0.01)
     assert varyspeed_start_speed(0.05) == pytest.approx(0.03)
-    assert varyspeed_start_speed(0.015) > 0
+    # below 3 cm/s the floor v1 / 3 keeps the pad moving forward
+    assert varyspeed_start_speed(0.015) == pytest.approx(0.005)
 
 
 @pytest.mark.parametrize("direction", [1, -1])
@@ -284,7 +285,7 @@ def test_sampling_speed_scale_only_changes_speed():
         assert f.speed_mps == pytest.approx(1.5 * b.speed_mps)
         assert replace(f, speed_mps=b.speed_mps) == b
     slow = sample_tasks("mico", "varyspeed", ["cube"], 1, 0, speed_scale=0.5)[0]
-    assert ConveyorMotion(slow).start_speed_mps > 0
+    assert ConveyorMotion(slow).start_speed_mps == pytest.approx(0.015 / 3)
 
 
 @pytest.mark.parametrize("robot,r_range", [("mico", (0.15, 0.4)), ("ur5", (0.3, 0.7))])
