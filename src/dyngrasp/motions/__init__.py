@@ -8,7 +8,6 @@ from dyngrasp.motions.layout import (
     slab_pose,
 )
 from dyngrasp.motions.paths import ConveyorMotion
-from dyngrasp.motions.plot import plot_tasks
 from dyngrasp.motions.sampling import sample_task, sample_tasks
 from dyngrasp.motions.scenarios import Scenario, get_scenario, scenario_names
 from dyngrasp.motions.task import TASK_FIELDS, Obstacle, Task, read_tasks, write_tasks
@@ -32,3 +31,12 @@ __all__ = [
     "slab_pose",
     "write_tasks",
 ]
+
+
+def __getattr__(name: str):
+    # the plot (matplotlib, about 1 s to import) only when asked for
+    if name == "plot_tasks":
+        from dyngrasp.motions.plot import plot_tasks
+
+        return plot_tasks
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

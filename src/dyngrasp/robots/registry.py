@@ -31,7 +31,7 @@ PANDA_ACCELERATION = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
 
 def panda_urdf_path() -> Path:
     """pybullet_data's Franka Panda URDF."""
-    from dyngrasp.bullet import pybullet_data
+    import pybullet_data
 
     return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
 
