@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
@@ -14,10 +15,7 @@ from dyngrasp.prediction.simple import (
     OraclePredictor,
 )
 
-__all__ = ["PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
-
-PREDICTOR_NAMES = ("kf", "kf-cv", "kf-ca", "cv", "lstm", "none", "oracle")
-"""Names accepted by :func:`make_predictor`."""
+__all__ = ["PREDICTORS", "PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
 
 KF_DEFAULT_MODEL = "ca"
 """Model behind ``'kf'``: constant acceleration, as the original code used.
@@ -36,35 +34,42 @@ class UnknownPredictorError(DyngraspError, ValueError):
     """An unknown predictor name (a :class:`DyngraspError` and a :class:`ValueError`)."""
 
 
+def _oracle(**kw: Any) -> Predictor:
+    if "fn" not in kw:
+        raise DyngraspError("predictor 'oracle' needs fn=<function of time returning a Pose>")
+    return OraclePredictor(**kw)
+
+
+PREDICTORS: dict[str, Callable[..., Predictor]] = {
+    "kf": lambda **kw: KalmanPredictor(model=kw.pop("model", KF_DEFAULT_MODEL), **kw),
+    "kf-cv": lambda **kw: KalmanPredictor(model="cv", **kw),
+    "kf-ca": lambda **kw: KalmanPredictor(model="ca", **kw),
+    "cv": ConstantVelocityPredictor,
+    "lstm": LSTMPredictor,
+    "none": LastPosePredictor,
+    "oracle": _oracle,
+}
+"""Predictor constructors by name (keyword arguments go to the constructor):
+
+* ``'kf'``: the default Kalman filter, model :data:`KF_DEFAULT_MODEL`;
+* ``'kf-cv'`` / ``'kf-ca'``: :class:`KalmanPredictor` with model cv / ca;
+* ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
+* ``'lstm'``: :class:`LSTMPredictor` (the paper's network, shipped weights);
+* ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);
+* ``'oracle'``: :class:`OraclePredictor`, requires ``fn=`` (time -> true Pose).
+"""
+
+PREDICTOR_NAMES = tuple(PREDICTORS)
+"""Names accepted by :func:`make_predictor`."""
+
+
 def make_predictor(name: str, **kw: Any) -> Predictor:
-    """A new predictor by ``name``; keyword arguments go to its constructor.
-
-    * ``'kf'``: the default Kalman filter, model :data:`KF_DEFAULT_MODEL`;
-    * ``'kf-cv'`` / ``'kf-ca'``: :class:`KalmanPredictor` with model cv / ca;
-    * ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
-    * ``'lstm'``: :class:`LSTMPredictor` (the paper's network, shipped weights);
-    * ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);
-    * ``'oracle'``: :class:`OraclePredictor`, requires ``fn=`` (time -> true Pose).
-
-    Raises :class:`UnknownPredictorError` for any other name.
-    """
+    """A new predictor by ``name`` (a :data:`PREDICTORS` key, case-insensitive); keyword
+    arguments go to its constructor. Raises :class:`UnknownPredictorError` for any other
+    name."""
     key = str(name).strip().lower()
-    if key == "kf":
-        return KalmanPredictor(model=kw.pop("model", KF_DEFAULT_MODEL), **kw)
-    if key == "kf-cv":
-        return KalmanPredictor(model="cv", **kw)
-    if key == "kf-ca":
-        return KalmanPredictor(model="ca", **kw)
-    if key == "cv":
-        return ConstantVelocityPredictor(**kw)
-    if key == "lstm":
-        return LSTMPredictor(**kw)
-    if key == "none":
-        return LastPosePredictor(**kw)
-    if key == "oracle":
-        if "fn" not in kw:
-            raise DyngraspError("predictor 'oracle' needs fn=<function of time returning a Pose>")
-        return OraclePredictor(**kw)
-    raise UnknownPredictorError(
-        f"unknown predictor {name!r}; choose one of: {', '.join(PREDICTOR_NAMES)}"
-    )
+    if key not in PREDICTORS:
+        raise UnknownPredictorError(
+            f"unknown predictor {name!r}; choose one of: {', '.join(PREDICTOR_NAMES)}"
+        )
+    return PREDICTORS[key](**kw)
