@@ -103,9 +103,5 @@ class ResultStore:
     def count(self) -> int:
         return self.db.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
 
-    def ids(self, tids: Iterable[str]) -> set[str]:
-        done = self.finished_ids()
-        return {t for t in tids if t in done}
-
     def close(self) -> None:
         self.db.close()

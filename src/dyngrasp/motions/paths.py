@@ -87,11 +87,6 @@ class ConveyorMotion:
         return self._v1
 
     @property
-    def acceleration_mps2(self) -> float:
-        """Constant rate (m/s^2) of change of the progress speed (0 but for varyspeed)."""
-        return self._accel
-
-    @property
     def amplitude_m(self) -> float:
         """Sinusoid amplitude A = l / 8 (m) (0 for the other paths)."""
         return self.task.length_m / 8.0 if self.path == PATH_SINE else 0.0

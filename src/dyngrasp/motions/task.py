@@ -24,7 +24,6 @@ from dyngrasp.objects import object_names
 from dyngrasp.paths import atomic_write_text
 
 #: Robot names accepted before the robots layer lists its own (see :func:`robot_names`).
-DEFAULT_ROBOTS = ("ur5", "mico", "panda")
 #: Pad-centre height (m) of the pad lying on the floor (pad 0.10 x 0.10 x 0.02 m).
 FLOOR_PAD_Z_M = 0.01
 #: Allowed pad-centre heights (m).
@@ -46,23 +45,15 @@ TASK_FIELDS = (
     "slab",
     "seed",
 )
-_FIELD_LIST = ", ".join(TASK_FIELDS)
 _OBSTACLE_FIELDS = ("object", "pose")
 _SEED_LIMIT = 2**63
 
 
 def robot_names() -> tuple[str, ...]:
-    """Robot names a task may use: :data:`DEFAULT_ROBOTS` plus any that
-    ``dyngrasp.robots.robot_names()`` provides once the robots layer defines it."""
-    names = list(DEFAULT_ROBOTS)
-    try:
-        from dyngrasp import robots
-    except ImportError:
-        return tuple(names)
-    provider = getattr(robots, "robot_names", None)
-    if callable(provider):
-        names += [str(n) for n in provider() if str(n) not in names]
-    return tuple(names)
+    """Robot names a task may use: the robot registry's."""
+    from dyngrasp.robots import robot_names as registered
+
+    return tuple(registered())
 
 
 def _real(label: str, value: Any) -> float:

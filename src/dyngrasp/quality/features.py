@@ -52,10 +52,6 @@ FEATURE_NAMES: tuple[str, ...] = (
     "direction_cos",
 )
 N_FEATURES = len(FEATURE_NAMES)
-#: Columns that depend on the grasp only (not on the motion).
-POSE_COLUMNS = slice(0, 18)
-#: Columns that depend on the motion only.
-MOTION_COLUMNS = slice(18, 21)
 
 
 def _pose_block(t: np.ndarray) -> np.ndarray:
@@ -112,9 +108,7 @@ def direction_in_object_frame(velocity_world, object_pose) -> float:
 
 __all__ = [
     "FEATURE_NAMES",
-    "MOTION_COLUMNS",
     "N_FEATURES",
-    "POSE_COLUMNS",
     "direction_in_object_frame",
     "motion_columns",
     "motion_features",

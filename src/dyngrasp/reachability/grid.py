@@ -48,7 +48,6 @@ import numpy as np
 
 from dyngrasp.geometry import quat_to_matrix
 
-AXES = ("r", "z", "azimuth", "elevation", "roll")
 POLE_EPS = 1e-9
 
 

@@ -25,7 +25,7 @@ from dyngrasp.bullet import (
     quiet_stdout,
 )
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose, angle_between_rotations, quat_to_matrix, yaw_quat
+from dyngrasp.geometry import Pose, quat_to_matrix, yaw_quat
 from dyngrasp.motions import ConveyorMotion, Task, slab_pose
 from dyngrasp.objects.models import object_model
 from dyngrasp.physical import (
@@ -66,18 +66,13 @@ class World:
         task: Task,
         robot: RobotSpec,
         object_kind: str = "mesh",
-        gui: bool = False,
     ) -> None:
         self.task = task
         self.robot = robot
         self.motion = ConveyorMotion(task)
         self.t = 0.0
         self.step_count = 0
-        if gui:
-            with quiet_stdout():
-                self.client = p.connect(p.GUI)
-        else:
-            self.client = connect_direct()
+        self.client = connect_direct()
         c = self.client
         p.setTimeStep(TIME_STEP, physicsClientId=c)
         p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
@@ -260,10 +255,6 @@ class World:
         now = quat_to_matrix(np.array(self.body_state(body).pose.quat))
         ref = quat_to_matrix(np.array(reference.quat))
         return float(np.arccos(np.clip(now[:, 2] @ ref[:, 2], -1.0, 1.0)))
-
-    def rotation_from(self, body: int, reference: Pose) -> float:
-        now = quat_to_matrix(np.array(self.body_state(body).pose.quat))
-        return float(angle_between_rotations(now, quat_to_matrix(np.array(reference.quat))))
 
     def exploded(self) -> bool:
         """True when a state is not finite or a body left the scene (a physics blow-up)."""
