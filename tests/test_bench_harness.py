@@ -83,7 +83,9 @@ def _crashing_grid() -> list[TrialSpec]:
 
 
 def test_the_grid_refuses_an_invalid_option():
-    with pytest.raises(DyngraspError, match="object_kind: unknown value 'nope': choose one of mesh, primitive"):
+    with pytest.raises(
+        DyngraspError, match="object_kind: unknown value 'nope': choose one of mesh, primitive"
+    ):
         build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"object_kind": "nope"})
     with pytest.raises(DyngraspError, match="unknown trial option 'pose_noise'"):
         build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, {"pose_noise": 1.0})
@@ -147,7 +149,6 @@ def test_wilson_interval():
 
 
 def test_ray_backend_runs_a_sweep(tmp_path):
-    pytest.importorskip("ray")
     db = tmp_path / "r.sqlite"
     grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
     s = run_sweep(grid, str(db), backend="ray", quiet=True)

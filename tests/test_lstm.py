@@ -51,7 +51,8 @@ def random_params(rng: np.random.Generator, hidden: int = 100, n_out: int = 30) 
 
 
 def test_numpy_forward_matches_torch():
-    torch = pytest.importorskip("torch")
+    import torch
+
     from dyngrasp.prediction.train_lstm import make_torch_net, net_params
 
     torch.manual_seed(0)

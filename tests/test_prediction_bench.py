@@ -57,7 +57,6 @@ def test_kf_sigma_matches_noise():
 
 @pytest.mark.slow
 def test_quick_build_end_to_end(tmp_path):
-    pytest.importorskip("torch")
     from dyngrasp.prediction.train_lstm import build_predictor
 
     summary = build_predictor(quick=True, out_dir=tmp_path)

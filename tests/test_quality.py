@@ -101,7 +101,8 @@ def test_direction_in_object_frame():
 
 
 def test_numpy_forward_equals_torch():
-    torch = pytest.importorskip("torch")
+    import torch
+
     from dyngrasp.quality.train import load_into_torch
 
     params = _params(hidden=64)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from dyngrasp.grasps.database import database_path, load_grasp_database
+from dyngrasp.grasps.database import load_grasp_database
 from dyngrasp.quality.collect import (
     OUTCOMES,
     AttemptParams,
@@ -17,10 +17,6 @@ from dyngrasp.quality.collect import (
     collect,
 )
 from dyngrasp.robots import get_robot
-
-pytestmark = pytest.mark.skipif(
-    not database_path("ur5", "cube").exists(), reason="no ur5/cube grasp database"
-)
 
 
 def test_attempt_params_reproducible_and_spread():
@@ -89,7 +85,6 @@ def test_quick_build_end_to_end(tmp_path):
     from dyngrasp.quality.build import build_motion_aware
     from dyngrasp.quality.model import MotionAwareModel
 
-    pytest.importorskip("torch")
     out = build_motion_aware("ur5", "cube", quick=True, out_dir=tmp_path, progress=False)
     assert out["n_attempts"] == 24
     meta = json.loads((tmp_path / "ur5" / "cube.json").read_text())
