@@ -254,7 +254,14 @@ def test_urdf_generation_is_deterministic(specs, tmp_path):
     panda = write_urdf("panda", tmp_path / "panda.urdf")
     cid = p.connect(p.DIRECT)
     try:
-        assert p.loadURDF(str(panda), useFixedBase=True, physicsClientId=cid) >= 0
+        body = p.loadURDF(str(panda), useFixedBase=True, physicsClientId=cid)
+        n = p.getNumJoints(body, physicsClientId=cid)
+        info = [p.getJointInfo(body, i, physicsClientId=cid) for i in range(n)]
+        kind = {x[1].decode(): x[2] for x in info}
+        spec = specs["panda"]
+        assert [kind[j] for j in spec.arm_joints] == [p.JOINT_REVOLUTE] * 7
+        assert [kind[j] for j in spec.gripper_joints] == [p.JOINT_PRISMATIC] * 2
+        assert spec.tcp_link in {x[12].decode() for x in info}
     finally:
         p.disconnect(cid)
 
