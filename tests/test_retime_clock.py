@@ -3,7 +3,7 @@ import pytest
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.pipeline.clock import ComputeClock
-from dyngrasp.planning.retime import ruckig_to_goal
+from dyngrasp.planning.ruckig_goal import ruckig_to_goal
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
 VMAX = np.array([3.15, 3.15, 3.15, 3.2, 3.2, 3.2])

@@ -107,7 +107,7 @@ def test_a_tolerated_penetration_is_not_proven_a_collision():
 
 
 def test_bisection_order_is_coarse_to_fine_permutation():
-    from dyngrasp.planning.kernels import bisection_order
+    from dyngrasp.planning.compiled import bisection_order
 
     for n in range(1, 70):
         order = bisection_order(n)

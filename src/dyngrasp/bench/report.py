@@ -225,11 +225,11 @@ def report(db: str, out_dir: str | None = None) -> dict:
     """Write table1.md, table1.csv, per_object.md, timing.md and fig6.png into ``out_dir``
     (if given),
     from the trials of the paper's protocol, and beyond.md with its plots from the others
-    (:mod:`dyngrasp.bench.beyond`); return Table I as
+    (:mod:`dyngrasp.bench.factors`); return Table I as
     {robot: {method: {scenario: {success, grasp_time_s, n}}}}."""
     if not Path(db).exists():
         raise DyngraspError(f"no results database {db}: run `dyngrasp bench ... --db {db}` first")
-    from dyngrasp.bench.beyond import is_paper_protocol, write_beyond
+    from dyngrasp.bench.factors import is_paper_protocol, write_beyond
 
     store = ResultStore(db)
     try:

@@ -101,14 +101,14 @@ class CollisionChecker(ABC):
 
     def kernel_args(self, ignore_target: bool) -> tuple:
         """The collision arguments of the compiled edge check and search
-        (:mod:`dyngrasp.planning.kernels`): here, no sphere filter, every configuration
+        (:mod:`dyngrasp.planning.compiled`): here, no sphere filter, every configuration
         decided by a call back into :meth:`_exact_free`."""
-        from dyngrasp.planning import kernels
+        from dyngrasp.planning import compiled
         from dyngrasp.planning.spheres import kernel_args_without_spheres
 
         key = self.__dict__.get("_exact_key")
         if key is None:
-            key = self._exact_key = kernels.register_exact(self)
+            key = self._exact_key = compiled.register_exact(self)
         return (False, *kernel_args_without_spheres(), key, ignore_target)
 
 
@@ -160,11 +160,11 @@ def edge_fractions(a: np.ndarray, b: np.ndarray, step_rad: float = EDGE_STEP_RAD
 
     With ``refine`` > 1 the grid is ``refine`` times finer and only the configurations
     that the ``refine = 1`` grid lacks are returned (those it holds were checked)."""
-    from dyngrasp.planning import kernels
+    from dyngrasp.planning import compiled
 
     n = max(1, int(np.ceil(np.max(np.abs(np.asarray(b) - np.asarray(a))) / step_rad)))
     m = n * refine
-    order = kernels.bisection_order(m)
+    order = compiled.bisection_order(m)
     if refine > 1:
         order = order[np.mod(order, refine) != 0]
     return order / m

@@ -36,7 +36,7 @@ the checked polyline except for small corner blends:
    ``scene`` the blends are also collision-checked.
 
 If no blend candidate is feasible the trajectory falls back to Ruckig straight to the
-goal (:func:`~dyngrasp.planning.retime.ruckig_to_goal`). ``v0`` beyond the velocity limit
+goal (:func:`~dyngrasp.planning.ruckig_goal.ruckig_to_goal`). ``v0`` beyond the velocity limit
 is clipped to it.
 """
 
@@ -48,7 +48,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
-from dyngrasp.planning.retime import ruckig_to_goal
+from dyngrasp.planning.ruckig_goal import ruckig_to_goal
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.robots import RobotSpec
 

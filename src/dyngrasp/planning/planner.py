@@ -34,7 +34,7 @@ spanned by start, goal and seed widened by ``pi`` on each joint (every joint may
 turn half a revolution past either end). Edges are checked at ``EDGE_STEP_RAD`` (max over
 joints) in bisection order; tree nodes are at most ``step_rad`` (Euclidean, rad) apart.
 
-The RRT-Connect search itself runs compiled (:func:`dyngrasp.planning.kernels.rrt_connect`,
+The RRT-Connect search itself runs compiled (:func:`dyngrasp.planning.compiled.rrt_connect`,
 numba): the same algorithm draw for draw as a Python loop over the same ``rng``, measured
 at half the time of that loop on the hardest Mico problems of the benchmark (whose
 Python loop cost about 30 us per extension, more than its collision checks).
@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dyngrasp.planning import kernels
+from dyngrasp.planning import compiled
 from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker, EdgeChecker
 from dyngrasp.planning.shortcut import shortcut
 from dyngrasp.robots import RobotSpec
@@ -250,7 +250,7 @@ class SeededPlanner:
         targets: list[np.ndarray],
         seed: np.ndarray | None = None,
     ) -> tuple[np.ndarray | None, int]:
-        """Bidirectional RRT-Connect (compiled: :func:`dyngrasp.planning.kernels.rrt_connect`)
+        """Bidirectional RRT-Connect (compiled: :func:`dyngrasp.planning.compiled.rrt_connect`)
         from trees initialised as the chains (each a list of configurations joined by free
         edges, rooted at start / goal); ``targets`` are sampled first, in order. Returns
         (path or None, iterations)."""
@@ -260,7 +260,7 @@ class SeededPlanner:
         def stack(qs: list[np.ndarray]) -> np.ndarray:
             return np.ascontiguousarray(np.reshape(qs, (-1, dof)), dtype=float)
 
-        path, iters, checks = kernels.rrt_connect(
+        path, iters, checks = compiled.rrt_connect(
             stack(start_chain), stack(goal_chain), stack(targets),
             np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
             self.step, float(chk.step_rad), self.max_iters, t0 + self.max_time_s,

@@ -37,7 +37,7 @@ from dyngrasp.geometry import Pose, quat_to_matrix
 from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
 from dyngrasp.physical import PAD_SIZE_M
-from dyngrasp.planning import kernels
+from dyngrasp.planning import compiled
 from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.spheres import (
     SphereFilter,
@@ -117,8 +117,8 @@ class PlanningScene(CollisionChecker):
         self._world = WorldPrimitives()
         self._world.add_box(np.full(3, -10.0), np.eye(3), 0.5 * np.array(PAD_SIZE_M), 0.0, _PAD)
         self.spheres: SphereFilter | None = self._sphere_filter() if spheres else None
-        self._exact_key = kernels.register_exact(self)
-        self._work = kernels.work_arrays(self.kernel_args(False)[1], robot.dof)
+        self._exact_key = compiled.register_exact(self)
+        self._work = compiled.work_arrays(self.kernel_args(False)[1], robot.dof)
         self._warm_kernels()
 
     def _warm_kernels(self) -> None:
@@ -129,8 +129,8 @@ class PlanningScene(CollisionChecker):
         near = home + 1e-6
         exact = (False, *self.kernel_args(False)[1:])
         self.edge_all_free(home, near)
-        kernels.edge_free(home, near, 1.0, 1, *exact, self._work)
-        kernels.rrt_connect(
+        compiled.edge_free(home, near, 1.0, 1, *exact, self._work)
+        compiled.rrt_connect(
             home[None], near[None], home[None][:0], home, near, 1.0, 1.0, 1, np.inf,
             np.random.default_rng(0), *exact,
         )  # fmt: skip
@@ -376,7 +376,7 @@ class PlanningScene(CollisionChecker):
 
     def kernel_args(self, ignore_target: bool) -> tuple:
         """The collision arguments of the compiled edge check and search
-        (:mod:`dyngrasp.planning.kernels`): (spheres on, robot arrays, world arrays, slack,
+        (:mod:`dyngrasp.planning.compiled`): (spheres on, robot arrays, world arrays, slack,
         exact-check key, ignore_target)."""
         if self.spheres is None:
             return (False, *kernel_args_without_spheres(), self._exact_key, ignore_target)
@@ -394,16 +394,16 @@ class PlanningScene(CollisionChecker):
         """(are all configurations of :func:`~dyngrasp.planning.collision.edge_fractions`
         free, how many were checked), ``a`` itself not checked: in bisection order,
         stopping at the first in collision; the sphere filter's verdicts stand, the rest
-        get the exact check (compiled: :func:`dyngrasp.planning.kernels.edge_free`)."""
+        get the exact check (compiled: :func:`dyngrasp.planning.compiled.edge_free`)."""
         a = np.ascontiguousarray(a, dtype=float)
         b = np.ascontiguousarray(b, dtype=float)
         args = self.kernel_args(ignore_target)
-        ok, checked = kernels.edge_free(a, b, float(step_rad), int(refine), *args, self._work)
+        ok, checked = compiled.edge_free(a, b, float(step_rad), int(refine), *args, self._work)
         self.checks += checked
         return bool(ok), int(checked)
 
     def close(self) -> None:
-        kernels.unregister_exact(self._exact_key)
+        compiled.unregister_exact(self._exact_key)
         p.disconnect(self.client)
 
 

@@ -12,7 +12,7 @@ floor or another link's inner sphere, so does the robot, and the configuration i
 proven in collision. Configurations neither proves get the exact check
 (:class:`~dyngrasp.planning.scene.PlanningScene`); the filter never changes an answer.
 
-The test itself is compiled with numba (:mod:`.kernels`): about 2 us per
+The test itself is compiled with numba (:mod:`.compiled`): about 2 us per
 configuration, against about 30 us for PyBullet's check. numba was chosen over numpy
 (measured: 15-25 us per configuration in batches of 20, as slow as the exact check,
 from the overhead of many small array operations) and over a C extension of our own
@@ -270,7 +270,7 @@ class WorldPrimitives:
     needs and a group label (so a group can be moved, removed or skipped). The floor, the
     plane z = 0, is implicit.
 
-    Packed as the compiled test reads them (:mod:`.kernels`): ``box`` (B, 16) rows of
+    Packed as the compiled test reads them (:mod:`.compiled`): ``box`` (B, 16) rows of
     centre (3), rotation (9, row-major, its columns the box axes), half extents (3),
     clearance; ``cyl`` (C, 9) rows of centre (3), unit axis (3), radius, half length,
     clearance; ``box_group`` (B,) and ``cyl_group`` (C,) int64. ``structure`` is replaced
@@ -337,7 +337,7 @@ class WorldPrimitives:
 
 
 class SphereFilter:
-    """The sphere test of one robot in one world, compiled (:mod:`.kernels`).
+    """The sphere test of one robot in one world, compiled (:mod:`.compiled`).
 
     ``shapes`` the robot's moving shapes; ``floor`` (H,) which must clear the floor;
     ``pairs`` (P, 2) shape pairs that must stay apart; ``group_shapes`` {group: (H,)
@@ -346,7 +346,7 @@ class SphereFilter:
     inner spheres' penetrations discounted, by ``CONTACT_TOLERANCE_M``."""
 
     def __init__(self, spec, shapes, floor, pairs, world, group_shapes, skip_group):
-        from dyngrasp.planning import kernels
+        from dyngrasp.planning import compiled
 
         c = chain(spec)
         n_shapes = len(shapes)
@@ -360,7 +360,7 @@ class SphereFilter:
             mid = 0.5 * (outer.centre[sl].min(axis=0) + outer.centre[sl].max(axis=0))
             reach = np.linalg.norm(outer.centre[sl] - mid, axis=1) + radius[sl]
             bound[h] = [*mid, reach.max()]
-        self._status = kernels.status
+        self._status = compiled.status
         self._robot = (
             np.ascontiguousarray(c.terms),
             np.asarray(c.index, np.int64),
@@ -417,7 +417,7 @@ class SphereFilter:
 
     def kernel_args(self, ignore_target: bool, margin_m: float) -> tuple:
         """(robot arrays, world arrays, slack) as the compiled edge check and search take
-        them (:mod:`.kernels`)."""
+        them (:mod:`.compiled`)."""
         return self._robot, self._pack(ignore_target), margin_m + CONTACT_TOLERANCE_M
 
 

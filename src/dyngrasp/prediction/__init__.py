@@ -7,6 +7,11 @@ Every predictor takes timestamped object poses (s; robot base frame) with
 """
 
 from dyngrasp.prediction.base import Predictor, YawRateEstimator
+from dyngrasp.prediction.baselines import (
+    ConstantVelocityPredictor,
+    LastPosePredictor,
+    OraclePredictor,
+)
 from dyngrasp.prediction.factory import (
     PREDICTOR_NAMES,
     UnknownPredictorError,
@@ -15,11 +20,6 @@ from dyngrasp.prediction.factory import (
 from dyngrasp.prediction.kalman import DEFAULTS as KALMAN_DEFAULTS
 from dyngrasp.prediction.kalman import KalmanPredictor
 from dyngrasp.prediction.lstm import LSTMPredictor
-from dyngrasp.prediction.simple import (
-    ConstantVelocityPredictor,
-    LastPosePredictor,
-    OraclePredictor,
-)
 
 __all__ = [
     "KALMAN_DEFAULTS",

@@ -18,7 +18,7 @@ Protocol (:func:`bench_prediction`):
   the error is the Euclidean distance (mm) to the true position, kept when ``t + h`` is
   still on the path (the pad stops at its end, which no predictor can know).
   Statistics pool all kept errors of a motion type: mean and 95th percentile.
-* Predictors: ``cv`` = :class:`~dyngrasp.prediction.simple.ConstantVelocityPredictor`
+* Predictors: ``cv`` = :class:`~dyngrasp.prediction.baselines.ConstantVelocityPredictor`
   (finite difference of the last two observations); ``kf`` = ``make_predictor('kf',
   sigma=max(noise, 0.5 mm))``: the constant-acceleration Kalman filter with its
   measurement noise matched to the observation noise (its default 5 mm assumes noisy
@@ -62,9 +62,9 @@ import numpy as np
 from dyngrasp.geometry import yaw_quat
 from dyngrasp.motions import ConveyorMotion, sample_tasks
 from dyngrasp.prediction.base import Predictor
+from dyngrasp.prediction.baselines import ConstantVelocityPredictor
 from dyngrasp.prediction.factory import make_predictor
 from dyngrasp.prediction.lstm import LSTMPredictor
-from dyngrasp.prediction.simple import ConstantVelocityPredictor
 
 __all__ = [
     "HORIZONS_S",

@@ -7,13 +7,13 @@ from typing import Any
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.prediction.base import Predictor
-from dyngrasp.prediction.kalman import KalmanPredictor
-from dyngrasp.prediction.lstm import LSTMPredictor
-from dyngrasp.prediction.simple import (
+from dyngrasp.prediction.baselines import (
     ConstantVelocityPredictor,
     LastPosePredictor,
     OraclePredictor,
 )
+from dyngrasp.prediction.kalman import KalmanPredictor
+from dyngrasp.prediction.lstm import LSTMPredictor
 
 __all__ = ["PREDICTORS", "PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
 
