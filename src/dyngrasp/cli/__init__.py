@@ -1,0 +1,80 @@
+"""The ``dyngrasp`` command line. Every command takes ``--json`` (machine-readable output);
+bad input gets one line on stderr naming the problem and the fix, and exit code 2.
+
+One module per command family:
+
+* :mod:`~dyngrasp.cli.catalog`: ``robot urdf``, ``robot info``, ``objects``;
+* :mod:`~dyngrasp.cli.tasks`: ``tasks``;
+* :mod:`~dyngrasp.cli.trial`: ``run``, ``demo``;
+* :mod:`~dyngrasp.cli.sweep`: ``bench`` (a sweep of trials), ``report``;
+* :mod:`~dyngrasp.cli.parts`: ``bench planning|prediction|reachability|motion-aware``;
+* :mod:`~dyngrasp.cli.build`: ``build grasps|reachability|motion-aware|predictor``;
+* :mod:`~dyngrasp.cli.show`: ``grasps show``, ``reachability plot``;
+
+and :mod:`~dyngrasp.cli.common`, what they share. Trial-option flags come from
+:data:`dyngrasp.options.OPTIONS` and ``--method`` from :data:`dyngrasp.options.METHOD`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from dyngrasp.cli import build, catalog, parts, show, sweep, tasks, trial
+from dyngrasp.cli.common import CliParser
+from dyngrasp.errors import DyngraspError
+
+DESCRIPTION = (
+    "Dynamic grasping of moving objects. Every command takes --json (machine-readable "
+    "output); bad input gets one line on stderr naming the problem, and exit code 2. "
+    "`dyngrasp COMMAND --help` lists a command's flags."
+)
+
+
+class _TopParser(CliParser):
+    """The top parser: ``bench <part>`` (a part benchmark) is read as the one command
+    ``"bench <part>"``, so the sweep (``bench [flags]``) and each part have their own
+    parser and flags."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        args = list(sys.argv[1:] if args is None else args)
+        if len(args) >= 2 and args[0] == "bench" and args[1] in parts.PARTS:
+            args = [f"bench {args[1]}", *args[2:]]
+        return super().parse_known_args(args, namespace)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command (each command's ``fn`` is in ``set_defaults``)."""
+    from dyngrasp.cli.common import robot_choices
+
+    robots = ", ".join(robot_choices())
+    ap = _TopParser(prog="dyngrasp", description=DESCRIPTION)
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND", parser_class=CliParser)
+    catalog.register(sub, robots)
+    tasks.register(sub, robots)
+    trial.register(sub, robots)
+    sweep.register(sub, robots, list(parts.PARTS))
+    parts.register(sub, robots)
+    sweep.register_report(sub)
+    build.register(sub, robots)
+    show.register(sub, robots)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command of ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    import dyngrasp.bullet  # noqa: F401  (imports PyBullet quietly: stdout stays JSON)
+
+    args = build_parser().parse_args(argv)
+    try:
+        args.fn(args)
+    except DyngraspError as e:
+        sys.stderr.write(f"dyngrasp: error: {e}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("dyngrasp: interrupted\n")
+        return 130
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 1
+    return 0

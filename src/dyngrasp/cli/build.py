@@ -1,0 +1,109 @@
+"""``dyngrasp build grasps|reachability|motion-aware|predictor``: build a shipped artifact
+(written inside the package; ``--quick``: a small build into a temporary directory, for
+tests). Each prints its build statistics as JSON.
+
+``--robot all`` is every registered robot; the motion-aware models, which are trained on
+a robot's grasp databases, are built for every one that has them (the others are named on
+stderr).
+"""
+
+from __future__ import annotations
+
+from dyngrasp.cli.common import (
+    add_json,
+    missing_artifacts,
+    objects_arg,
+    positive_int,
+    print_result,
+    robots_arg,
+    robots_with_artifacts,
+)
+
+
+def cmd_grasps(a) -> None:
+    """The grasp databases of ``--object`` for ``--robot``."""
+    from dyngrasp.grasps.build import build_grasps
+
+    objects = objects_arg(a.object)
+    out = {
+        f"{r}/{o}": build_grasps(r, o, quick=a.quick, workers=a.workers)
+        for r in robots_arg(a.robot)
+        for o in objects
+    }
+    print_result(out, True)
+
+
+def cmd_reachability(a) -> None:
+    """The reachability map of ``--robot``."""
+    from dyngrasp.reachability.build import build_reachability
+
+    print_result({r: build_reachability(r, quick=a.quick) for r in robots_arg(a.robot)}, True)
+
+
+def cmd_motion_aware(a) -> None:
+    """The motion-aware models of ``--object`` for ``--robot``."""
+    from dyngrasp.quality.build import build_motion_aware
+
+    objects = objects_arg(a.object)
+    robots = robots_with_artifacts(
+        a.robot, lambda r: missing_artifacts(r, {"grasps"}, objects), "build motion-aware"
+    )
+    out = {
+        f"{r}/{o}": build_motion_aware(
+            r, o, quick=a.quick, workers=a.workers, n_attempts=a.attempts
+        )
+        for r in robots
+        for o in objects
+    }
+    print_result(out, True)
+
+
+def cmd_predictor(a) -> None:
+    """The LSTM predictor's weight sets (needs the ``train`` extra: torch)."""
+    from dyngrasp.prediction.train_lstm import build_predictor
+
+    print_result({"predictor": build_predictor(quick=a.quick)}, True)
+
+
+def register(sub, robots: str) -> None:
+    """Add ``build`` and its artifacts to the subcommands ``sub``."""
+    b = sub.add_parser("build", help="build an artifact (shipped inside the package)")
+    bs = b.add_subparsers(dest="artifact", required=True, metavar="ARTIFACT")
+
+    def artifact(name: str, fn, help_: str):
+        p = bs.add_parser(name, help=help_, description=fn.__doc__)
+        p.set_defaults(fn=fn)
+        p.add_argument("--quick", action="store_true", help="a small build, for tests")
+        add_json(p, always=True)
+        return p
+
+    def robot_flag(p) -> None:
+        p.add_argument(
+            "--robot", default="all", help=f"a robot ({robots}), a comma list, or all (default)"
+        )
+
+    def object_flag(p) -> None:
+        p.add_argument("--object", default="all", help="an object, a comma list, or all (default)")
+
+    def workers_flag(p) -> None:
+        p.add_argument("--workers", type=positive_int, default=1, help="processes; default 1")
+
+    p = artifact("grasps", cmd_grasps, "grasp databases")
+    robot_flag(p)
+    object_flag(p)
+    workers_flag(p)
+
+    p = artifact("reachability", cmd_reachability, "reachability maps")
+    robot_flag(p)
+
+    p = artifact("motion-aware", cmd_motion_aware, "motion-aware quality models")
+    robot_flag(p)
+    object_flag(p)
+    workers_flag(p)
+    p.add_argument(
+        "--attempts",
+        type=positive_int,
+        help="attempts per object and gripper (default 10000, the paper's)",
+    )
+
+    artifact("predictor", cmd_predictor, "the LSTM predictor's weights (needs torch)")

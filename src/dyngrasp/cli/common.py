@@ -1,0 +1,289 @@
+"""What every command shares: the parser class whose errors are one line and exit 2,
+printing (JSON with ``--json``), argument types, name lists (``a,b`` or ``all``), the
+trial-option flags of :data:`dyngrasp.options.OPTIONS`, the writable-path check, and the
+check that a robot has the shipped artifacts a command loads.
+
+Nothing here imports more than ``argparse`` and :mod:`dyngrasp.options` at import time;
+the registries are imported when a name is resolved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.options import METHOD, OPTIONS, Option
+
+#: The largest task index, task count or trial count a command accepts.
+MAX_COUNT = 1_000_000
+
+
+class CliParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:
+        sys.stderr.write(f"dyngrasp: error: {message} (see --help)\n")
+        raise SystemExit(2)
+
+
+def note(message: str) -> None:
+    """One line on stderr that is not an error (stdout stays the command's output)."""
+    sys.stderr.write(f"dyngrasp: note: {message}\n")
+
+
+def print_result(obj: Any, as_json: bool, text: str | None = None) -> None:
+    """``obj`` as indented JSON with ``--json`` (or when there is no ``text``), else ``text``."""
+    if as_json or text is None:
+        print(json.dumps(obj, indent=2))
+    else:
+        print(text)
+
+
+def add_json(p: argparse.ArgumentParser, always: bool = False) -> None:
+    """The ``--json`` flag; ``always``: the command prints JSON either way."""
+    help_ = "print JSON (the output is JSON anyway)" if always else "print JSON"
+    p.add_argument("--json", action="store_true", help=help_)
+
+
+# ---------------------------------------------------------------------------- types
+def count(s: str) -> int:
+    """A positive integer of at most :data:`MAX_COUNT` (a task or trial count)."""
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s!r}") from None
+    if not 0 < v <= MAX_COUNT:
+        raise argparse.ArgumentTypeError(
+            f"must be a positive integer (at most {MAX_COUNT:,}), got {s}"
+        )
+    return v
+
+
+def index(s: str) -> int:
+    """An index in [0, :data:`MAX_COUNT`)."""
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {s!r}") from None
+    if not 0 <= v < MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, {MAX_COUNT:,}), got {s}")
+    return v
+
+
+def seed(s: str) -> int:
+    """A random seed: an integer >= 0."""
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s}")
+    return v
+
+
+def positive_int(s: str) -> int:
+    """An integer > 0."""
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {s}")
+    return v
+
+
+def _float(s: str, ok: Callable[[float], bool], what: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number {what}, got {s!r}") from None
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"must be a number {what}, got {s}")
+    return v
+
+
+def positive_float(s: str) -> float:
+    """A finite number > 0."""
+    return _float(s, lambda v: 0 < v < float("inf"), "> 0")
+
+
+def nonnegative_float(s: str) -> float:
+    """A finite number >= 0."""
+    return _float(s, lambda v: 0 <= v < float("inf"), ">= 0")
+
+
+# ---------------------------------------------------------------------------- trial options
+def add_option(p: argparse.ArgumentParser, o: Option) -> None:
+    """The flag of option ``o``: its flag, parser (:meth:`Option.parse`, whose
+    ArgumentTypeError argparse reports as one line naming the flag), default and help."""
+    p.add_argument(
+        o.cli_flag,
+        dest=o.name,
+        type=o.parse,
+        default=o.default,
+        metavar=o.cli_flag.removeprefix("--").upper().replace("-", "_"),
+        help=o.describe(),
+    )
+
+
+def add_trial_options(p: argparse.ArgumentParser, method: bool = True) -> None:
+    """``--method`` (:data:`~dyngrasp.options.METHOD`, unless ``method`` is False) and the
+    flag of every option of :data:`~dyngrasp.options.OPTIONS`."""
+    if method:
+        add_option(p, METHOD)
+    for o in OPTIONS:
+        add_option(p, o)
+
+
+def option_values(a: argparse.Namespace) -> dict[str, Any]:
+    """Every trial option's value (by name) from the parsed flags."""
+    return {o.name: getattr(a, o.name) for o in OPTIONS}
+
+
+# ---------------------------------------------------------------------------- names
+def names_arg(text: str, known: Sequence[str], what: str, all_: Sequence[str] | None = None):
+    """The names in ``text``: one name, a comma list, or ``all`` (``all_``, default every
+    name in ``known``); DyngraspError naming the first unknown one and the choices."""
+    if text == "all":
+        return list(all_ if all_ is not None else known)
+    names = text.split(",")
+    for n in names:
+        if n not in known:
+            raise DyngraspError(f"unknown {what} {n!r}: choose one of {', '.join(known)} or all")
+    return names
+
+
+def robot_choices() -> list[str]:
+    """Every registered robot (:func:`dyngrasp.robots.robot_names`)."""
+    from dyngrasp.robots import robot_names
+
+    return robot_names()
+
+
+def robots_arg(text: str) -> list[str]:
+    """Robots of ``--robot``: a name, a comma list, or ``all`` (every registered robot)."""
+    return names_arg(text, robot_choices(), "robot")
+
+
+def robot_arg(text: str) -> str:
+    """One registered robot's name."""
+    choices = robot_choices()
+    if text not in choices:
+        raise DyngraspError(f"unknown robot {text!r}: choose one of {', '.join(choices)}")
+    return text
+
+
+def objects_arg(text: str) -> list[str]:
+    """Objects of ``--object``: a name, a comma list, or ``all`` (the whole registry)."""
+    from dyngrasp.objects import object_names
+
+    return names_arg(text, object_names(), "object")
+
+
+def scenarios_arg(text: str) -> list[str]:
+    """Scenarios of ``--scenario``: a name, a comma list, or ``all``."""
+    from dyngrasp.motions import scenario_names
+
+    return names_arg(text, scenario_names(), "scenario")
+
+
+def check_writable(path: str) -> None:
+    """DyngraspError unless ``path``'s directory exists and is writable."""
+    d = Path(path).expanduser().resolve().parent
+    if not d.is_dir():
+        raise DyngraspError(f"cannot write {path}: directory {d} does not exist")
+    if not os.access(d, os.W_OK):
+        raise DyngraspError(f"cannot write {path}: directory {d} is not writable")
+
+
+# ---------------------------------------------------------------------------- artifacts
+#: The shipped artifacts each grasp ranking loads (as :mod:`dyngrasp.pipeline.rankers`
+#: does: the reachability map of the robot, the motion-aware model of each object).
+RANKING_NEEDS: dict[str, tuple[str, ...]] = {
+    "rm": ("reachability", "motion-aware"),
+    "reach": ("reachability",),
+    "motion": ("motion-aware",),
+}
+
+
+def method_needs(method: str) -> set[str]:
+    """The shipped artifacts a trial of ``method`` loads: ``grasps`` (its grasp databases,
+    when the method's grasps come from the database), ``reachability``, ``motion-aware``."""
+    from dyngrasp.pipeline.methods import get_method
+
+    m = get_method(method)
+    needs = set(RANKING_NEEDS.get(m.ranking, ()))
+    if m.grasps == "database":
+        needs.add("grasps")
+    return needs
+
+
+def _some(what: str, absent: Sequence[str], objects: Sequence[str]) -> str:
+    """``the <what>`` when every object lacks one, else ``the <what> of a, b``."""
+    return f"the {what}" if len(absent) == len(objects) else f"the {what} of {', '.join(absent)}"
+
+
+def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) -> list[str]:
+    """What of ``needs`` (artifact names) is not shipped for ``robot`` and ``objects``,
+    each as a phrase with the command that builds it; empty when nothing is missing."""
+    needs = set(needs)
+    out = []
+    if "grasps" in needs:
+        from dyngrasp.grasps.database import database_path
+
+        absent = [o for o in objects if not database_path(robot, o).exists()]
+        if absent:
+            out.append(
+                f"{_some('grasp databases', absent, objects)} "
+                f"(`dyngrasp build grasps --robot {robot}`)"
+            )
+    if "reachability" in needs:
+        from dyngrasp.reachability.lookup import MAP_DIR
+        from dyngrasp.reachability.sdf import map_paths
+
+        if not all(p.exists() for p in map_paths(MAP_DIR, robot)):
+            out.append(f"the reachability map (`dyngrasp build reachability --robot {robot}`)")
+    if "motion-aware" in needs:
+        from dyngrasp.quality.model import weights_path
+
+        absent = [o for o in objects if not weights_path(robot, o).exists()]
+        if absent:
+            out.append(
+                f"{_some('motion-aware models', absent, objects)} "
+                f"(`dyngrasp build motion-aware --robot {robot}`)"
+            )
+    return out
+
+
+def robots_with_artifacts(text: str, needs: Callable[[str], list[str]], command: str) -> list[str]:
+    """The robots of ``--robot`` ``text`` for a command that loads shipped artifacts.
+
+    ``needs(robot)`` says what ``robot`` lacks (:func:`missing_artifacts`). A named robot
+    that lacks something is a DyngraspError saying what and how to build it; ``all`` is
+    every registered robot that lacks nothing, the others named in a note on stderr (a
+    DyngraspError when none is left)."""
+    robots = robots_arg(text)
+    lacking = {r: m for r in robots if (m := needs(r))}
+    if text != "all":
+        if lacking:
+            r, m = next(iter(lacking.items()))
+            raise DyngraspError(f"{r} lacks what {command} loads: {'; '.join(m)}")
+        return robots
+    kept = [r for r in robots if r not in lacking]
+    if not kept:
+        raise DyngraspError(
+            f"no registered robot has what {command} loads: "
+            + "; ".join(f"{r} lacks {', '.join(m)}" for r, m in lacking.items())
+        )
+    if lacking:
+        note(
+            f"--robot all runs {', '.join(kept)}; skipped "
+            + "; ".join(f"{r}, which lacks {', '.join(m)}" for r, m in lacking.items())
+        )
+    return kept

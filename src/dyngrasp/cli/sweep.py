@@ -1,0 +1,169 @@
+"""``dyngrasp bench [flags]`` (a resumable sweep of trials into SQLite) and
+``dyngrasp report`` (Table I, the per-object breakdown and Fig. 6 of a sweep).
+
+The grid is built by :func:`dyngrasp.bench.runner.build_grid` from every option value by
+name (:data:`dyngrasp.options.OPTIONS`), which keeps the trial ids of every stored sweep.
+Before running, every (robot, object, method) of the grid is checked for the shipped
+artifacts its trials load; ``--robot all`` is every registered robot that has them.
+"""
+
+from __future__ import annotations
+
+import os
+
+from dyngrasp.cli.common import (
+    MAX_COUNT,
+    add_json,
+    add_trial_options,
+    check_writable,
+    count,
+    method_needs,
+    missing_artifacts,
+    names_arg,
+    objects_arg,
+    option_values,
+    positive_float,
+    positive_int,
+    print_result,
+    robots_with_artifacts,
+    scenarios_arg,
+)
+from dyngrasp.errors import DyngraspError
+from dyngrasp.options import METHOD
+
+
+def _check_grid(grid) -> None:
+    """DyngraspError naming the first robot of ``grid`` (from a task file or named) that
+    lacks an artifact its trials load."""
+    needs: dict[str, set[str]] = {}
+    objects: dict[str, set[str]] = {}
+    for spec in grid:
+        r = spec.task["robot"]
+        needs.setdefault(r, set()).update(method_needs(spec.method))
+        objects.setdefault(r, set()).add(spec.task["object"])
+    for r, need in needs.items():
+        missing = missing_artifacts(r, need, sorted(objects[r]))
+        if missing:
+            raise DyngraspError(f"{r} lacks what the sweep's trials load: {'; '.join(missing)}")
+
+
+def cmd_sweep(a) -> None:
+    """Build the grid and run its unfinished trials into ``--db``."""
+    from dyngrasp.bench.runner import build_grid, run_sweep
+    from dyngrasp.pipeline.methods import TABLE1_METHODS
+
+    check_writable(a.db)
+    methods = names_arg(a.method, METHOD.names(), "method", TABLE1_METHODS)
+    objects = objects_arg(a.object)
+    scenarios = scenarios_arg(a.scenario)
+    needs = set().union(*(method_needs(m) for m in methods))
+    if a.task_file:
+        robots = []  # the task file's tasks name their robots
+    else:
+        robots = robots_with_artifacts(
+            a.robot, lambda r: missing_artifacts(r, needs, objects), "this sweep"
+        )
+    grid = build_grid(
+        robots,
+        scenarios,
+        methods,
+        objects,
+        a.trials,
+        options=option_values(a),
+        task_file=a.task_file,
+    )
+    _check_grid(grid)
+    limit = {} if a.wall_limit_s is None else {"wall_limit_s": a.wall_limit_s}
+    stats = run_sweep(
+        grid,
+        a.db,
+        workers=a.workers,
+        backend=a.backend,
+        address=a.address,
+        quiet=a.json,
+        rerun_failures=a.rerun_failures,
+        **limit,
+    )
+    text = (
+        f"{stats['ran']} trials run, {stats['skipped']} already done, {stats['rows']} rows in "
+        f"{a.db}; {stats['trials_per_s'] or 0:.2f} trials/s, simulated/wall "
+        f"{stats['sim_to_wall'] or 0:.1f}x"
+    )
+    print_result(stats, a.json, text)
+
+
+def cmd_report(a) -> None:
+    """Write the report of ``--db`` into ``--out``; prints Table I with --json."""
+    from dyngrasp.bench.report import report
+
+    table = report(a.db, a.out)
+    print_result(table, a.json, f"wrote {a.out}/table1.md, table1.csv, per_object.md, fig6.png")
+
+
+def register(sub, robots: str, parts: list[str]) -> None:
+    """Add ``bench`` (the sweep) to the subcommands ``sub``; ``parts``: the part
+    benchmarks' names, for help."""
+    k = sub.add_parser(
+        "bench",
+        help="a resumable sweep of trials into SQLite",
+        description="A sweep of trials into SQLite, one row per trial; a rerun skips the "
+        "finished ones. The part benchmarks are their own commands: "
+        + ", ".join(f"`dyngrasp bench {p}`" for p in parts)
+        + ".",
+    )
+    k.add_argument(
+        "--robot",
+        default="ur5",
+        help=f"a robot ({robots}), a comma list, or all: every registered robot that has "
+        "the shipped artifacts the methods load (the others are named on stderr); "
+        "default ur5",
+    )
+    k.add_argument("--scenario", default="linear", help="a scenario, a comma list, or all")
+    k.add_argument(
+        METHOD.cli_flag,
+        default="all",
+        help=f"{METHOD.help}: one of {', '.join(METHOD.names())}, a comma list, or all "
+        "(the methods of Table I); default all",
+    )
+    k.add_argument("--object", default="all", help="an object, a comma list, or all")
+    k.add_argument(
+        "--trials",
+        type=count,
+        default=100,
+        help=f"trials per object (at most {MAX_COUNT:,}); default 100",
+    )
+    k.add_argument("--db", default="results.sqlite", help="the SQLite results database")
+    k.add_argument(
+        "--workers",
+        type=positive_int,
+        default=max(1, os.cpu_count() or 1),
+        help="local worker processes; default the CPU count",
+    )
+    k.add_argument("--backend", default="local", choices=["local", "ray"])
+    k.add_argument("--address", help="a Ray cluster address (default: a local instance)")
+    k.add_argument(
+        "--task-file",
+        help="run this file's tasks instead (--robot, --scenario, --object, --trials unused)",
+    )
+    k.add_argument(
+        "--wall-limit-s",
+        type=positive_float,
+        help="wall-time limit per trial, s (default the runner's DEFAULT_WALL_LIMIT_S)",
+    )
+    k.add_argument(
+        "--rerun-failures",
+        action="store_true",
+        help="run again the trials recorded as crashed or wall_limit",
+    )
+    add_trial_options(k, method=False)
+    add_json(k)
+    k.set_defaults(fn=cmd_sweep)
+
+
+def register_report(sub) -> None:
+    """Add ``report`` to the subcommands ``sub``."""
+    rp = sub.add_parser("report", help="Table I, per-object breakdown and Fig. 6 of a sweep")
+    rp.add_argument("--db", required=True, help="the sweep's SQLite database")
+    rp.add_argument("--out", default="report", help="the report's directory; default report")
+    add_json(rp)
+    rp.set_defaults(fn=cmd_report)

@@ -1,0 +1,120 @@
+"""``dyngrasp run`` (one trial, its result printed) and ``dyngrasp demo`` (one UR5 trial
+with a video, a GIF and a summary).
+
+A trial's task is task ``--task-index`` of ``--task-file``, or task ``--task-index`` of
+those :func:`dyngrasp.motions.sample_task` draws with ``--seed`` (only that one task is
+sampled); the trial's options are ``--method`` and the flags of
+:data:`dyngrasp.options.OPTIONS`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from dyngrasp.cli.common import (
+    MAX_COUNT,
+    add_json,
+    add_trial_options,
+    check_writable,
+    index,
+    option_values,
+    print_result,
+    seed,
+)
+from dyngrasp.errors import DyngraspError
+
+
+def task_from_args(a):
+    """The task the flags name: line ``--task-index`` of ``--task-file``, or else the
+    sampled task ``--task-index`` of ``--robot``, ``--scenario``, ``--object`` with
+    ``--seed`` and ``--speed-scale``."""
+    from dyngrasp.motions import read_tasks, sample_task
+
+    if getattr(a, "task_file", None):
+        tasks = read_tasks(a.task_file)
+        if not a.task_index < len(tasks):
+            raise DyngraspError(
+                f"--task-index {a.task_index} out of range: {a.task_file} has {len(tasks)} tasks"
+            )
+        return tasks[a.task_index]
+    return sample_task(a.robot, a.scenario, a.object, a.task_index, a.seed, a.speed_scale)
+
+
+def trial_options(a, video: str | None):
+    """The :class:`~dyngrasp.options.TrialOptions` of the flags, writing ``video``."""
+    from dyngrasp.options import TrialOptions, trial_values
+
+    return TrialOptions(method=a.method, video=video, **trial_values(option_values(a)))
+
+
+def cmd_run(a) -> None:
+    """Run one trial and print its result row."""
+    from dyngrasp.pipeline.trial import run_trial
+
+    if a.video:
+        check_writable(a.video)
+    task = task_from_args(a)
+    result = run_trial(task, trial_options(a, a.video)).to_dict()
+    print_result(result, a.json, json.dumps(result, indent=2))
+
+
+def cmd_demo(a) -> None:
+    """One UR5 linear trial: ``demo.mp4`` and ``demo.json`` in ``--out``, a summary printed."""
+    from dyngrasp.pipeline.trial import run_trial, write_result
+
+    if a.gif:
+        check_writable(a.gif)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    task = task_from_args(a)
+    video = out / "demo.mp4"
+    result = run_trial(task, trial_options(a, str(video)))
+    write_result(out / "demo.json", result)
+    if a.gif:
+        from dyngrasp.sim.video import mp4_to_gif
+
+        mp4_to_gif(video, a.gif)
+    summary = {
+        "success": result.success,
+        "failure_reason": result.failure_reason,
+        "grasp_time_s": result.grasp_time_s,
+        "video": str(video),
+        "result": str(out / "demo.json"),
+        "gif": a.gif,
+    }
+    print_result(summary, a.json, "\n".join(f"{k}: {v}" for k, v in summary.items()))
+
+
+def _add_task_flags(p, sampled_only: bool) -> None:
+    p.add_argument(
+        "--task-index",
+        type=index,
+        default=0,
+        help=f"which task: 0-based, below {MAX_COUNT:,}; default 0"
+        + ("" if sampled_only else " (a line of --task-file, or a sampled task)"),
+    )
+    p.add_argument("--seed", type=seed, default=0, help="the task sampling seed; default 0")
+
+
+def register(sub, robots: str) -> None:
+    """Add ``run`` and ``demo`` to the subcommands ``sub``."""
+    u = sub.add_parser("run", help="run one trial and print its result")
+    u.add_argument("--robot", default="ur5", help=f"one of {robots}; default ur5")
+    u.add_argument("--object", default="mustard_bottle", help="default mustard_bottle")
+    u.add_argument("--scenario", default="linear", help="default linear")
+    _add_task_flags(u, sampled_only=False)
+    u.add_argument("--task-file", help="take the task from this file instead of sampling it")
+    u.add_argument("--video", help="write the trial's video (mp4) here")
+    add_trial_options(u)
+    add_json(u)
+    u.set_defaults(fn=cmd_run)
+
+    d = sub.add_parser("demo", help="one UR5 linear trial with a video and a summary")
+    d.add_argument("--object", default="mustard_bottle", help="default mustard_bottle")
+    _add_task_flags(d, sampled_only=True)
+    d.add_argument("--out", default="out/demo", help="directory of demo.mp4 and demo.json")
+    d.add_argument("--gif", help="also write a small GIF of the video here")
+    add_trial_options(d)
+    add_json(d)
+    d.set_defaults(fn=cmd_demo, robot="ur5", scenario="linear")
