@@ -1,0 +1,533 @@
+"""The command line: each command's own flags, one-line errors, ``--robot all``, ``--json``
+everywhere, and ``run --task-index``.
+
+Fast: the commands that run trials or benchmarks get their work function replaced (the
+CLI's part is what reaches it and what it prints); one real trial (``simple``, primitive
+objects) checks the run path end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import pytest
+
+from dyngrasp.cli import build_parser, main
+from dyngrasp.cli.common import MAX_COUNT, missing_artifacts, robots_arg
+from dyngrasp.motions import read_tasks, sample_task
+from dyngrasp.objects import object_names
+from dyngrasp.options import METHOD, OPTIONS, option
+from dyngrasp.robots import robot_names
+
+
+def _leaves(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()):
+    """Every command's parser, by its words (``("bench", "planning")``, ``("robot", "info")``)."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield path, parser
+        return
+    for name, p in subs[0].choices.items():
+        yield from _leaves(p, path + tuple(name.split(" ")))
+
+
+COMMANDS = dict(_leaves(build_parser()))
+
+
+def _flags(p: argparse.ArgumentParser) -> dict[str, argparse.Action]:
+    return {s: a for a in p._actions for s in a.option_strings}
+
+
+def _exit(argv: list[str]) -> int:
+    """main's return code, or the code of the SystemExit argparse raises."""
+    try:
+        return main(argv)
+    except SystemExit as e:
+        return e.code
+
+
+def _one_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
+def test_the_commands():
+    assert set(COMMANDS) == {
+        ("robot", "urdf"),
+        ("robot", "info"),
+        ("objects",),
+        ("tasks",),
+        ("run",),
+        ("demo",),
+        ("bench",),
+        ("bench", "planning"),
+        ("bench", "prediction"),
+        ("bench", "reachability"),
+        ("bench", "motion-aware"),
+        ("report",),
+        ("build", "grasps"),
+        ("build", "reachability"),
+        ("build", "motion-aware"),
+        ("build", "predictor"),
+        ("grasps", "show"),
+        ("reachability", "plot"),
+    }
+
+
+def test_bench_is_the_sweep_and_bench_part_its_own_command():
+    from dyngrasp.cli import parts, sweep
+
+    a = build_parser().parse_args(["bench", "--robot", "ur5", "--scenario", "linear"])
+    assert a.fn is sweep.cmd_sweep and a.trials == 100
+    a = build_parser().parse_args(["bench", "planning", "--robot", "mico", "--problems", "100"])
+    assert a.fn is parts.cmd_planning and (a.robot, a.problems) == ("mico", 100)
+    assert not hasattr(a, "trials") and not hasattr(a, "predictor")
+    a = build_parser().parse_args(["bench", "prediction", "--noise-mm", "5"])
+    assert a.fn is parts.cmd_prediction and a.noise_mm == 5.0 and not hasattr(a, "robot")
+
+
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["bench", "--problems", "5"], "--problems"),
+        (["bench", "--seed", "3"], "--seed"),
+        (["bench", "--noise-mm", "1"], "--noise-mm"),
+        (["bench", "planning", "--trials", "3"], "--trials"),
+        (["bench", "planning", "--predictor", "kf"], "--predictor"),
+        (["bench", "prediction", "--robot", "ur5"], "--robot"),
+        (["bench", "reachability", "--png", "x.png"], "--png"),
+        (["bench", "motion-aware", "--seed", "1"], "--seed"),
+        (["build", "predictor", "--robot", "ur5"], "--robot"),
+        (["build", "reachability", "--object", "cube"], "--object"),
+        (["build", "grasps", "--attempts", "5"], "--attempts"),
+        (["objects", "--robot", "ur5"], "--robot"),
+        (["robot", "info", "--robot", "ur5", "--out", "x"], "--out"),
+        (["report", "--db", "x.sqlite", "--method", "rm"], "--method"),
+        (["demo", "--robot", "mico"], "--robot"),
+        (
+            [
+                "tasks",
+                "--robot",
+                "ur5",
+                "--scenario",
+                "linear",
+                "--object",
+                "cube",
+                "--n",
+                "1",
+                "--out",
+                "t.jsonl",
+                "--predictor",
+                "kf",
+            ],
+            "--predictor",
+        ),
+        (["grasps", "show", "--robot", "ur5", "--object", "cube", "--trials", "2"], "--trials"),
+    ],
+)
+def test_a_flag_the_command_does_not_use_is_rejected(argv, flag, capsys):
+    assert _exit(argv) == 2
+    err = _one_line(capsys)
+    assert "unrecognized arguments" in err and flag in err
+
+
+def _bad_value(o) -> str:
+    if o.names() is not None:
+        return "nope"
+    return str(o.low - 1) if o.low is not None else "x"
+
+
+@pytest.mark.parametrize("command", ["run", "demo", "bench"])
+@pytest.mark.parametrize("o", OPTIONS, ids=lambda o: o.name)
+def test_a_bad_option_value_exits_2_naming_the_option(command, o, capsys):
+    assert _exit([command, o.cli_flag, _bad_value(o)]) == 2
+    err = _one_line(capsys)
+    assert f"argument {o.cli_flag}:" in err
+    assert _exit([command, o.cli_flag, "x"]) == 2
+    assert f"argument {o.cli_flag}:" in _one_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["run", "--task-index", str(MAX_COUNT)], "--task-index"),
+        (["run", "--task-index", "-1"], "--task-index"),
+        (["run", "--seed", "-1"], "--seed"),
+        (["demo", "--task-index", "x"], "--task-index"),
+        (
+            [
+                "tasks",
+                "--robot",
+                "ur5",
+                "--scenario",
+                "linear",
+                "--object",
+                "cube",
+                "--n",
+                str(MAX_COUNT + 1),
+                "--out",
+                "t.jsonl",
+            ],
+            "--n",
+        ),
+        (
+            [
+                "tasks",
+                "--robot",
+                "ur5",
+                "--scenario",
+                "linear",
+                "--object",
+                "cube",
+                "--n",
+                "1",
+                "--out",
+                "t.jsonl",
+                "--speed-scale",
+                "0",
+            ],
+            "--speed-scale",
+        ),
+        (["bench", "--trials", "0"], "--trials"),
+        (["bench", "--trials", str(MAX_COUNT + 1)], "--trials"),
+        (["bench", "--method", "rm", "--wall-limit-s", "0"], "--wall-limit-s"),
+        (["bench", "planning", "--problems", "0"], "--problems"),
+        (["bench", "prediction", "--noise-mm", "-1"], "--noise-mm"),
+        (["build", "motion-aware", "--attempts", "0"], "--attempts"),
+    ],
+)
+def test_bad_counts_and_indices_exit_2_naming_the_flag(argv, flag, capsys):
+    assert _exit(argv) == 2
+    assert f"argument {flag}:" in _one_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["bench", "--robot", "r2d2", "--db", "x.sqlite"], "unknown robot 'r2d2'"),
+        (["bench", "--method", "rm,magic", "--db", "x.sqlite"], "unknown method 'magic'"),
+        (["bench", "--scenario", "linear,spiral", "--db", "x.sqlite"], "unknown scenario 'spiral'"),
+        (["bench", "--object", "cube,banana", "--db", "x.sqlite"], "unknown object 'banana'"),
+        (["bench", "planning", "--robot", "r2d2"], "unknown robot 'r2d2'"),
+        (["build", "grasps", "--robot", "ur5,r2d2"], "unknown robot 'r2d2'"),
+        (["grasps", "show", "--robot", "all", "--object", "cube"], "unknown robot 'all'"),
+    ],
+)
+def test_unknown_names_exit_2_naming_them(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert _exit(argv) == 2
+    assert message in _one_line(capsys)
+
+
+# ---------------------------------------------------------------------------- options
+@pytest.mark.parametrize("command", [("run",), ("demo",), ("bench",)])
+def test_trial_option_flags_are_the_declarations(command):
+    flags = _flags(COMMANDS[command])
+    for o in OPTIONS:
+        a = flags[o.cli_flag]
+        assert (a.dest, a.default, a.help, a.type) == (o.name, o.default, o.describe(), o.parse)
+    assert not {f for f in flags if f.startswith("--pose") or f.startswith("--clock")} - {
+        o.cli_flag for o in OPTIONS
+    }
+
+
+def test_method_flag_and_help_come_from_the_registries():
+    from dyngrasp.pipeline.methods import METHODS
+    from dyngrasp.prediction.factory import PREDICTOR_NAMES
+
+    run = _flags(COMMANDS[("run",)])
+    assert run["--method"].type == METHOD.parse and run["--method"].default == METHOD.default
+    assert all(m in run["--method"].help for m in METHODS)
+    assert all(p in run["--predictor"].help for p in PREDICTOR_NAMES)
+    sweep = _flags(COMMANDS[("bench",)])["--method"]
+    assert sweep.default == "all" and all(m in sweep.help for m in METHODS)
+
+
+def test_tasks_speed_scale_is_the_option():
+    o = option("speed_scale")
+    a = _flags(COMMANDS[("tasks",)])["--speed-scale"]
+    assert (a.dest, a.default, a.help, a.type) == (o.name, o.default, o.describe(), o.parse)
+
+
+def test_every_command_takes_json():
+    for path, p in COMMANDS.items():
+        assert "--json" in _flags(p), path
+
+
+# ---------------------------------------------------------------------------- --robot all
+def _lacking(needs: set[str], objects: list[str] | None = None) -> dict[str, list[str]]:
+    """The registered robots lacking shipped ``needs`` for ``objects`` (default all)."""
+    objects = object_names() if objects is None else objects
+    return {r: m for r in robot_names() if (m := missing_artifacts(r, needs, objects))}
+
+
+def test_robot_all_is_the_registry():
+    assert robots_arg("all") == robot_names()
+    assert len(robot_names()) >= 3  # ur5, mico, panda
+
+
+def _no_sweep(monkeypatch) -> dict:
+    import dyngrasp.bench.runner as runner
+
+    got: dict = {}
+
+    def fake(grid, db, **kw):
+        got["grid"], got["kw"] = grid, kw
+        stats = {"ran": 0, "skipped": 0, "rows": 0, "trials_per_s": None, "sim_to_wall": None}
+        return {"total": len(grid), **stats}
+
+    monkeypatch.setattr(runner, "run_sweep", fake)
+    return got
+
+
+def _sweep_argv(tmp_path, *more: str) -> list[str]:
+    return ["bench", "--trials", "1", "--object", "cube", "--db", str(tmp_path / "r.sqlite"), *more]
+
+
+def test_sweep_robot_all_without_artifacts_is_every_robot(tmp_path, monkeypatch, capsys):
+    got = _no_sweep(monkeypatch)
+    assert main(_sweep_argv(tmp_path, "--robot", "all", "--method", "simple", "--json")) == 0
+    assert [s.task["robot"] for s in got["grid"]] == robot_names()
+    assert json.loads(capsys.readouterr().out)["total"] == len(robot_names())
+
+
+def test_sweep_robot_all_names_the_robots_lacking_artifacts(tmp_path, monkeypatch, capsys):
+    lacking = _lacking({"grasps", "reachability", "motion-aware"}, ["cube"])
+    assert "ur5" not in lacking and "mico" not in lacking  # shipped
+    got = _no_sweep(monkeypatch)
+    assert main(_sweep_argv(tmp_path, "--robot", "all", "--method", "rm", "--json")) == 0
+    kept = [r for r in robot_names() if r not in lacking]
+    assert [s.task["robot"] for s in got["grid"]] == kept
+    err = capsys.readouterr().err
+    for r in lacking:
+        assert f"{r}, which lacks" in err
+
+
+def test_sweep_of_a_robot_lacking_artifacts_says_so(tmp_path, monkeypatch, capsys):
+    lacking = _lacking({"reachability"})
+    if not lacking:
+        pytest.skip("every registered robot has a shipped reachability map")
+    robot = next(iter(lacking))
+    _no_sweep(monkeypatch)
+    assert main(_sweep_argv(tmp_path, "--robot", robot, "--method", "reach")) == 2
+    err = _one_line(capsys)
+    assert f"{robot} lacks" in err and f"dyngrasp build reachability --robot {robot}" in err
+    assert main(["bench", "reachability", "--robot", robot]) == 2
+    assert "reachability map" in _one_line(capsys)
+
+
+def test_sweep_trial_ids_are_those_of_build_grid(tmp_path, monkeypatch):
+    from dyngrasp.bench.runner import build_grid
+    from dyngrasp.options import defaults
+
+    got = _no_sweep(monkeypatch)
+    argv = _sweep_argv(tmp_path, "--method", "simple", "--objects", "primitive", "--json")
+    assert main(argv) == 0
+    [spec] = got["grid"]
+    options = {**defaults(), "object_kind": "primitive"}
+    [expected] = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, options=options)
+    assert spec.tid == expected.tid == "6b11c45e89d8302de75c"  # the id 0.5.0's CLI gave
+
+
+def test_part_benchmark_robot_all(monkeypatch, capsys):
+    import dyngrasp.planning.bench as pb
+    import dyngrasp.reachability.bench as rb
+
+    monkeypatch.setattr(pb, "bench_planning", lambda r, problems, seed: {"robot": r, "n": problems})
+    monkeypatch.setattr(rb, "bench_reachability", lambda r, seed: {"robot": r})
+    assert main(["bench", "planning", "--robot", "all", "--problems", "3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert list(out) == robot_names() and out["panda"] == {"robot": "panda", "n": 3}
+    assert main(["bench", "reachability", "--robot", "all"]) == 0
+    cap = capsys.readouterr()
+    lacking = _lacking({"reachability"})
+    assert list(json.loads(cap.out)) == [r for r in robot_names() if r not in lacking]
+    assert all(r in cap.err for r in lacking)
+    assert main(["bench", "planning", "--robot", "mico"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"robot": "mico", "n": 200}
+
+
+def test_build_robot_all_is_the_registry(monkeypatch, capsys):
+    import dyngrasp.grasps.build as gb
+
+    seen = []
+    monkeypatch.setattr(gb, "build_grasps", lambda r, o, quick, workers: seen.append((r, o)))
+    assert main(["build", "grasps", "--object", "cube", "--quick"]) == 0
+    assert seen == [(r, "cube") for r in robot_names()]
+    json.loads(capsys.readouterr().out)
+
+
+# ---------------------------------------------------------------------------- --json
+class _Result:
+    success, failure_reason, grasp_time_s = True, None, 1.5
+
+    def __init__(self, task):
+        self.task = task
+
+    def to_dict(self):
+        return {"task": self.task.to_dict(), "success": True}
+
+
+def _fake_work(monkeypatch) -> dict:
+    """Replace every slow function a command reaches; returns what they were given."""
+    import dyngrasp.bench.report as report
+    import dyngrasp.pipeline.trial as trial
+    import dyngrasp.planning.bench as pb
+    import dyngrasp.prediction.bench as predb
+    import dyngrasp.prediction.train_lstm as lstm
+    import dyngrasp.quality.bench as qbench
+    import dyngrasp.quality.build as qbuild
+    import dyngrasp.reachability.bench as rbench
+    import dyngrasp.reachability.build as rbuild
+    import dyngrasp.reachability.plot as rplot
+
+    seen: dict = {}
+
+    def run_trial(task, opts):
+        seen["task"], seen["opts"] = task, opts
+        return _Result(task)
+
+    monkeypatch.setattr(trial, "run_trial", run_trial)
+    monkeypatch.setattr(trial, "write_result", lambda path, result: None)
+    monkeypatch.setattr(pb, "bench_planning", lambda r, problems, seed: {"robot": r})
+    monkeypatch.setattr(predb, "bench_prediction", lambda noise_mm, png, seed: {"kf": {}})
+    monkeypatch.setattr(rbench, "bench_reachability", lambda r, seed: {"robot": r})
+    monkeypatch.setattr(qbench, "bench_motion_aware", lambda r: {"robot": r})
+    monkeypatch.setattr(rbuild, "build_reachability", lambda r, quick: {"cells": 1})
+    monkeypatch.setattr(qbuild, "build_motion_aware", lambda r, o, **kw: {"n": 1})
+    monkeypatch.setattr(lstm, "build_predictor", lambda quick: {"configs": []})
+    monkeypatch.setattr(report, "report", lambda db, out: {"ur5": {}})
+    monkeypatch.setattr(rplot, "plot_reachability", lambda robot, png: None)
+    _no_sweep(monkeypatch)
+    import dyngrasp.grasps.build as gb
+
+    monkeypatch.setattr(gb, "build_grasps", lambda r, o, quick, workers: {"grasps": 1})
+    return seen
+
+
+def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
+    t = str(tmp_path)
+    return {
+        ("robot", "urdf"): ["robot", "urdf", "--robot", "mico", "--out", f"{t}/m.urdf"],
+        ("robot", "info"): ["robot", "info", "--robot", "ur5"],
+        ("objects",): ["objects"],
+        ("tasks",): [
+            "tasks",
+            "--robot",
+            "ur5",
+            "--scenario",
+            "linear",
+            "--object",
+            "cube",
+            "--n",
+            "2",
+            "--out",
+            f"{t}/t.jsonl",
+        ],
+        ("run",): ["run", "--method", "simple", "--task-index", "1"],
+        ("demo",): ["demo", "--out", f"{t}/demo"],
+        ("bench",): ["bench", "--method", "simple", "--trials", "1", "--db", f"{t}/r.sqlite"],
+        ("bench", "planning"): ["bench", "planning", "--robot", "ur5"],
+        ("bench", "prediction"): ["bench", "prediction"],
+        ("bench", "reachability"): ["bench", "reachability", "--robot", "mico"],
+        ("bench", "motion-aware"): ["bench", "motion-aware", "--robot", "ur5"],
+        ("report",): ["report", "--db", f"{t}/r.sqlite", "--out", f"{t}/rep"],
+        ("build", "grasps"): ["build", "grasps", "--robot", "ur5", "--object", "cube"],
+        ("build", "reachability"): ["build", "reachability", "--robot", "ur5"],
+        ("build", "motion-aware"): ["build", "motion-aware", "--robot", "ur5", "--object", "cube"],
+        ("build", "predictor"): ["build", "predictor", "--quick"],
+        ("grasps", "show"): ["grasps", "show", "--robot", "ur5", "--object", "cube"],
+        ("reachability", "plot"): ["reachability", "plot", "--robot", "ur5", "--png", f"{t}/r.png"],
+    }
+
+
+def test_json_on_every_command_is_json(tmp_path, monkeypatch, capsys):
+    _fake_work(monkeypatch)
+    argvs = _json_argv(tmp_path)
+    assert set(argvs) == set(COMMANDS)
+    for path, argv in argvs.items():
+        assert main([*argv, "--json"]) == 0, path
+        out = capsys.readouterr().out
+        assert isinstance(json.loads(out), dict | list), path
+    urdf, png = f"{tmp_path}/m.urdf", f"{tmp_path}/r.png"
+    out = _run(["robot", "urdf", "--robot", "mico", "--out", urdf, "--json"], capsys)
+    assert json.loads(out) == {"out": urdf}
+    out = _run(["reachability", "plot", "--robot", "ur5", "--png", png, "--json"], capsys)
+    assert json.loads(out) == {"png": png}
+
+
+def _run(argv, capsys) -> str:
+    assert main(argv) == 0
+    return capsys.readouterr().out
+
+
+def test_path_commands_print_the_path_without_json(tmp_path, capsys):
+    out = _run(["robot", "urdf", "--robot", "ur5", "--out", f"{tmp_path}/u.urdf"], capsys)
+    assert out.strip() == f"{tmp_path}/u.urdf" and (tmp_path / "u.urdf").stat().st_size > 0
+
+
+# ---------------------------------------------------------------------------- run --task-index
+def _task_file(tmp_path, capsys, *more: str) -> str:
+    f = str(tmp_path / "t.jsonl")
+    argv = ["tasks", "--robot", "mico", "--scenario", "circular", "--object", "cube", "--n", "4"]
+    _run([*argv, *more, "--out", f], capsys)
+    return f
+
+
+def test_run_task_index_is_the_task_file_line(tmp_path, monkeypatch, capsys):
+    f = _task_file(tmp_path, capsys, "--seed", "7", "--speed-scale", "1.5")
+    lines = read_tasks(f)
+    seen = _fake_work(monkeypatch)
+    base = ["run", "--robot", "mico", "--scenario", "circular", "--object", "cube", "--seed", "7"]
+    for k in (0, 3):
+        assert main([*base, "--speed-scale", "1.5", "--task-index", str(k), "--json"]) == 0
+        assert seen["task"] == lines[k]
+        assert main(["run", "--task-file", f, "--task-index", str(k), "--json"]) == 0
+        assert seen["task"] == lines[k]
+    capsys.readouterr()
+    assert lines[0] != lines[3]
+    assert main([*base, "--task-index", "3", "--json"]) == 0  # another speed scale
+    assert seen["task"] != lines[3]
+    assert main(["run", "--task-file", f, "--task-index", "4"]) == 2
+    assert "out of range" in _one_line(capsys)
+
+
+def test_run_samples_only_the_task_it_runs(monkeypatch, capsys):
+    import dyngrasp.motions as motions
+
+    calls = []
+
+    def counting(*args):
+        calls.append(args)
+        return sample_task(*args)
+
+    monkeypatch.setattr(motions, "sample_task", counting)
+    monkeypatch.setattr(motions, "sample_tasks", None)  # would fail if called
+    seen = _fake_work(monkeypatch)
+    t0 = time.perf_counter()
+    assert main(["run", "--object", "cube", "--task-index", str(MAX_COUNT - 1), "--json"]) == 0
+    assert time.perf_counter() - t0 < 5
+    assert calls == [("ur5", "linear", "cube", MAX_COUNT - 1, 0, 1.0)]
+    assert seen["task"] == sample_task("ur5", "linear", "cube", MAX_COUNT - 1, 0)
+    json.loads(capsys.readouterr().out)
+
+
+def test_demo_takes_the_ur5_linear_task_of_its_flags(tmp_path, monkeypatch, capsys):
+    seen = _fake_work(monkeypatch)
+    argv = ["demo", "--object", "cube", "--task-index", "2", "--seed", "4", "--out", str(tmp_path)]
+    assert main([*argv, "--speed-scale", "2", "--method", "simple", "--json"]) == 0
+    assert seen["task"] == sample_task("ur5", "linear", "cube", 2, 4, 2.0)
+    assert seen["opts"].method == "simple" and seen["opts"].video == str(tmp_path / "demo.mp4")
+    assert json.loads(capsys.readouterr().out)["success"] is True
+
+
+def test_a_real_run_of_a_task_file_line(tmp_path, capsys):
+    f = _task_file(tmp_path, capsys)
+    argv = ["run", "--task-file", f, "--task-index", "2", "--method", "simple"]
+    out = json.loads(_run([*argv, "--objects", "primitive", "--json"], capsys))
+    line = read_tasks(f)[2]
+    assert (out["robot"], out["object"], out["seed"]) == ("mico", "cube", line.seed)
+    assert out["theta_deg"] == pytest.approx(line.theta_deg)
+    assert out["method"] == "simple"
