@@ -1,8 +1,10 @@
 """Success rate and mean grasp time of seeded trials (the end-to-end check of one method).
 
 Usage: python benchmarks/trials.py --robot ur5 --scenario linear --object cube --n 20
-       [--method simple] [--predictor kf] [--objects mesh|primitive] [--json]
-Tasks are task 0..n-1 sampled with seed 0 (the same as `dyngrasp run --seed K`).
+       [--method simple] [--predictor kf] [--objects mesh|primitive] [any trial option] [--json]
+Tasks are tasks 0..n-1 sampled with seed 0 (those of `dyngrasp run --task-index K`). The
+trial-option flags, their defaults and checks are those of ``dyngrasp run``
+(:data:`dyngrasp.options.OPTIONS`).
 """
 
 from __future__ import annotations
@@ -11,8 +13,10 @@ import argparse
 import collections
 import json
 
+from dyngrasp.cli.common import add_trial_options, option_values
 from dyngrasp.motions import sample_tasks
-from dyngrasp.pipeline.trial import TrialOptions, run_trial
+from dyngrasp.options import TrialOptions, trial_values
+from dyngrasp.pipeline.trial import run_trial
 
 
 def main() -> None:
@@ -21,13 +25,13 @@ def main() -> None:
     ap.add_argument("--scenario", default="linear")
     ap.add_argument("--object", default="cube")
     ap.add_argument("--n", type=int, default=20)
-    ap.add_argument("--method", default="rm")
-    ap.add_argument("--predictor", default="kf")
-    ap.add_argument("--objects", default="mesh")
+    add_trial_options(ap)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    opts = TrialOptions(method=a.method, predictor=a.predictor, object_kind=a.objects)
-    rows = [run_trial(t, opts) for t in sample_tasks(a.robot, a.scenario, [a.object], a.n, 0)]
+    values = option_values(a)
+    opts = TrialOptions(method=a.method, **trial_values(values))
+    tasks = sample_tasks(a.robot, a.scenario, [a.object], a.n, 0, values["speed_scale"])
+    rows = [run_trial(t, opts) for t in tasks]
     ok = [r for r in rows if r.success]
     summary = {
         "robot": a.robot,
