@@ -71,7 +71,7 @@ def register(sub, robots: str) -> None:
     bs = b.add_subparsers(dest="artifact", required=True, metavar="ARTIFACT")
 
     def artifact(name: str, fn, help_: str):
-        p = bs.add_parser(name, help=help_, description=fn.__doc__)
+        p = bs.add_parser(name, help=help_, description=f"Build {help_}.")
         p.set_defaults(fn=fn)
         p.add_argument("--quick", action="store_true", help="a small build, for tests")
         add_json(p, always=True)
