@@ -1,29 +1,27 @@
 """Building a reachability map: label every grid cell, then the signed distance field.
 
 The grid's positions are labelled in chunks of ``CHUNK_POSITIONS`` (r, z) points, every
-approach direction and roll of each. A finished chunk is written atomically to
-``cache_dir('reachability')/<robot>-<key>/chunk_NNNNN.npz`` (its packed labels, its
-labelling time and counts), so an interrupted build resumes where it stopped; the key
-hashes the grid, the IK settings, the seed and the format version, so a changed build
-never reuses stale chunks. Chunk ``c`` draws its random IK seeds from
-``default_rng([seed, c])``: the labels do not depend on the order or the number of
-worker processes.
+approach direction and roll of each, on a :class:`dyngrasp.jobs.Runner` whose
+per-process state is a :class:`~dyngrasp.reachability.label.Labeller`. A finished chunk
+is written atomically to ``cache_dir('reachability')/<robot>-<key>/chunk_NNNNN.npz``
+(its packed labels, its labelling time and counts), so an interrupted build resumes
+where it stopped; the key hashes the grid, the IK settings, the seed, the build version
+and the URDF, so a changed build never reuses stale chunks. Chunk ``c`` draws its random
+IK seeds from ``default_rng([seed, c])``: the labels do not depend on the order or the
+number of worker processes.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
-import os
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from dyngrasp.paths import cache_dir
+from dyngrasp.jobs import Arrays, Chunk, Runner, job_dir
 from dyngrasp.reachability.grid import ReachGrid, default_grid, ray_poses
 from dyngrasp.reachability.label import IKSettings, Labeller
 from dyngrasp.reachability.lookup import MAP_DIR
@@ -60,65 +58,32 @@ def label_chunk(
     return out
 
 
-def _build_key(spec: RobotSpec, grid: ReachGrid, settings: IKSettings, seed: int) -> str:
-    blob = json.dumps(
-        {
-            "grid": grid.to_dict(),
-            "ik": settings.to_dict(),
-            "seed": seed,
-            "version": BUILD_VERSION,
-            "urdf": hashlib.sha1(Path(spec.urdf_path).read_bytes()).hexdigest(),
-        },
-        sort_keys=True,
-    )
-    return hashlib.sha1(blob.encode()).hexdigest()[:12]
+def _build_params(spec: RobotSpec, grid: ReachGrid, settings: IKSettings, seed: int) -> dict:
+    """What the labels depend on (hashed into the checkpoint directory's name)."""
+    return {
+        "grid": grid.to_dict(),
+        "ik": settings.to_dict(),
+        "seed": seed,
+        "version": BUILD_VERSION,
+        "urdf": hashlib.sha1(Path(spec.urdf_path).read_bytes()).hexdigest(),
+    }
 
 
-def _chunk_path(directory: Path, c: int) -> Path:
-    return directory / f"chunk_{c:05d}.npz"
-
-
-def _save_chunk(path: Path, labels: np.ndarray, seconds: float, ik: int, checks: int) -> None:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez(
-        tmp,
-        labels=np.packbits(labels.reshape(-1)),
-        shape=np.array(labels.shape),
-        seconds=np.float64(seconds),
-        ik_targets=np.int64(ik),
-        checks=np.int64(checks),
-    )
-    os.replace(tmp, path)
-
-
-def _load_chunk(path: Path) -> dict:
-    with np.load(path, allow_pickle=False) as f:
-        shape = tuple(int(v) for v in f["shape"])
-        labels = np.unpackbits(f["labels"], count=int(np.prod(shape))).astype(bool)
-        return {
-            "labels": labels.reshape(shape),
-            "seconds": float(f["seconds"]),
-            "ik_targets": int(f["ik_targets"]),
-            "checks": int(f["checks"]),
-        }
-
-
-_WORKER: dict = {}
-
-
-def _worker_init(robot: str, settings: IKSettings) -> None:
-    _WORKER["labeller"] = Labeller(get_robot(robot), settings)
-
-
-def _run_chunk(args) -> int:
-    grid, positions, seed, c, path = args
-    lab = _WORKER["labeller"]
-    ik0, checks0 = lab.ik_targets, lab.checks
+def _label_job(labeller: Labeller, args: tuple) -> Arrays:
+    """Chunk ``c`` = ``args`` (grid, positions, seed, c): its labels packed into bits
+    (``labels``, ``shape``), its labelling time (``seconds``, s) and the labeller's IK
+    targets and collision checks it took (``ik_targets``, ``checks``)."""
+    grid, positions, seed, c = args
+    ik0, checks0 = labeller.ik_targets, labeller.checks
     t0 = time.perf_counter()
-    labels = label_chunk(lab, grid, positions, np.random.default_rng([seed, c]))
-    seconds = time.perf_counter() - t0
-    _save_chunk(Path(path), labels, seconds, lab.ik_targets - ik0, lab.checks - checks0)
-    return c
+    labels = label_chunk(labeller, grid, positions, np.random.default_rng([seed, c]))
+    return {
+        "labels": np.packbits(labels.reshape(-1)),
+        "shape": np.array(labels.shape),
+        "seconds": np.float64(time.perf_counter() - t0),
+        "ik_targets": np.int64(labeller.ik_targets - ik0),
+        "checks": np.int64(labeller.checks - checks0),
+    }
 
 
 def build_reachability(
@@ -147,53 +112,31 @@ def build_reachability(
     if out_dir is None:
         out_dir = Path(tempfile.mkdtemp(prefix="dyngrasp-reach-")) if quick else MAP_DIR
     out_dir = Path(out_dir)
-    key = _build_key(spec, grid, settings, seed)
-    ckpt = cache_dir("reachability", f"{name}-{key}")
+    ckpt = job_dir(
+        "reachability", f"{name}-", _build_params(spec, grid, settings, seed), 12, "sha1"
+    )
     positions = _positions(grid)
     chunks = [positions[i : i + CHUNK_POSITIONS] for i in range(0, len(positions), CHUNK_POSITIONS)]
-    todo = [c for c in range(len(chunks)) if not _chunk_path(ckpt, c).exists()]
     wall0 = time.perf_counter()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=len(chunks),
-            initial=len(chunks) - len(todo),
+    with Runner(Labeller, (spec, settings), workers) as runner:
+        done = runner.run(
+            _label_job,
+            [Chunk(f"chunk_{c:05d}", (grid, pos, seed, c)) for c, pos in enumerate(chunks)],
+            ckpt,
+            progress=progress,
             desc=f"reachability {name}",
-            unit="chunk",
         )
-    jobs = [(grid, chunks[c], seed, c, str(_chunk_path(ckpt, c))) for c in todo]
-    try:
-        if workers <= 1:
-            _WORKER["labeller"] = Labeller(spec, settings)
-            try:
-                for job in jobs:
-                    _run_chunk(job)
-                    if bar is not None:
-                        bar.update(1)
-            finally:
-                _WORKER.pop("labeller").close()
-        else:
-            with ProcessPoolExecutor(
-                workers, initializer=_worker_init, initargs=(name, settings)
-            ) as pool:
-                for _ in pool.map(_run_chunk, jobs):
-                    if bar is not None:
-                        bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
     label_wall = time.perf_counter() - wall0
 
     labels = np.zeros(grid.shape, bool)
     label_s, ik_targets, checks = 0.0, 0, 0
-    for c, pos in enumerate(chunks):
-        d = _load_chunk(_chunk_path(ckpt, c))
-        labels[pos[:, 0], pos[:, 1]] = d["labels"]
-        label_s += d["seconds"]
-        ik_targets += d["ik_targets"]
-        checks += d["checks"]
+    for pos, d in zip(chunks, done.arrays, strict=True):
+        shape = tuple(int(v) for v in d["shape"])
+        packed = np.unpackbits(d["labels"], count=int(np.prod(shape))).astype(bool)
+        labels[pos[:, 0], pos[:, 1]] = packed.reshape(shape)
+        label_s += float(d["seconds"])
+        ik_targets += int(d["ik_targets"])
+        checks += int(d["checks"])
     t0 = time.perf_counter()
     sdf = signed_distance(labels, grid, angle_scale_m)
     sdf_q, scale = quantise(sdf)
@@ -243,7 +186,7 @@ def build_reachability(
         "build_s": meta["build_s"],
         "wall_s": round(label_wall + sdf_s, 2),
         "chunks": len(chunks),
-        "chunks_resumed": len(chunks) - len(todo),
+        "chunks_resumed": done.resumed,
         "map_bytes": npz.stat().st_size,
         "map": str(npz),
         "params": str(js),
