@@ -8,12 +8,9 @@ draws a slice. The grid, its coordinates and why: :mod:`dyngrasp.reachability.gr
 field's metric and file format: :mod:`dyngrasp.reachability.sdf`.
 """
 
-from dyngrasp.reachability.bench import bench_reachability
-from dyngrasp.reachability.build import build_reachability
 from dyngrasp.reachability.grid import ReachGrid, default_grid, pose_coordinates
 from dyngrasp.reachability.label import IKSettings, Labeller, label_poses
 from dyngrasp.reachability.lookup import MAP_DIR, ReachabilityMap
-from dyngrasp.reachability.plot import plot_reachability
 from dyngrasp.reachability.rank import grasp_reachability, rank_grasps
 
 __all__ = [
@@ -31,3 +28,18 @@ __all__ = [
     "pose_coordinates",
     "rank_grasps",
 ]
+
+_LAZY = {
+    "bench_reachability": "dyngrasp.reachability.bench",
+    "build_reachability": "dyngrasp.reachability.build",
+    "plot_reachability": "dyngrasp.reachability.plot",
+}
+
+
+def __getattr__(name: str):
+    """The bench, build and plot entry points, imported on first use."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'dyngrasp.reachability' has no attribute {name!r}")
