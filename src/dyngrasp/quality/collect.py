@@ -60,16 +60,15 @@ Attempt ``k`` uses grasp ``k mod N`` of the database (attempts spread uniformly 
 grasps) and draws its speed, direction and errors from
 ``numpy.random.default_rng([seed, k])``, so it is reproducible on its own and a larger
 collection with the same parameters reuses a smaller one's attempts. Chunks of
-``chunk`` attempts are saved atomically under ``cache_dir('quality')`` in a directory
-named by a hash of the parameters and the database's contents, so an interrupted
-collection resumes.
+``chunk`` attempts run on a :class:`dyngrasp.jobs.Runner` whose per-process state is a
+:class:`MovingPadGripper` and are saved atomically as ``chunk_<start>_<stop>.npz`` under
+``cache_dir('quality')``, in a directory named by a hash of the parameters and the
+database's contents, so an interrupted collection resumes.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
-import os
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -82,6 +81,7 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.types import GraspSet
+from dyngrasp.jobs import Arrays, Chunk, Runner, load_npz, params_key
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.paths import cache_dir
 from dyngrasp.physical import PAD_FRICTION, PAD_MASS_KG, PAD_MAX_FORCE_N, PAD_SIZE_M
@@ -127,7 +127,7 @@ class CollectConfig:
         d.pop("n_attempts")
         d["version"] = COLLECT_VERSION
         d["database"] = database_digest
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+        return params_key(d, 16)
 
 
 def database_digest(grasps: GraspSet) -> str:
@@ -408,32 +408,22 @@ def _run_chunk(
     return {k: np.asarray(v, dtypes.get(k, np.float64)) for k, v in rows.items()}
 
 
-_WORKER: dict = {}
+def _attempt_job(gripper: MovingPadGripper, args: tuple) -> Arrays:
+    """The attempts ``start`` to ``stop`` of ``args`` = (grasps, cfg, start, stop)."""
+    grasps, cfg, start, stop = args
+    return _run_chunk(gripper, grasps, cfg, range(start, stop))
 
 
-def _worker_init(robot: str, object_name: str, grasps: GraspSet, cfg: CollectConfig) -> None:
-    _WORKER["gripper"] = MovingPadGripper(get_robot(robot), object_name)
-    _WORKER["grasps"] = grasps
-    _WORKER["cfg"] = cfg
-
-
-def _worker_chunk(start: int, stop: int) -> tuple[int, dict[str, np.ndarray]]:
-    w = _WORKER
-    return start, _run_chunk(w["gripper"], w["grasps"], w["cfg"], range(start, stop))
-
-
-def _save_chunk(path: Path, data: dict[str, np.ndarray]) -> None:
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez_compressed(tmp, **data)
-    os.replace(tmp, path)
-
-
-def _load_chunk(path: Path) -> dict[str, np.ndarray] | None:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: np.array(z[k]) for k in CHUNK_ARRAYS}
-    except (OSError, ValueError, KeyError):
-        return None
+def _load_attempts(folder: Path, chunk: Chunk) -> Arrays | None:
+    """A chunk's saved attempts: its own file, else the first (by name) chunk file of a
+    collection with a larger count that starts at the same attempt (its leading rows)."""
+    _, _, start, stop = chunk.args
+    paths = [folder / f"{chunk.name}.npz", *sorted(folder.glob(f"chunk_{start:07d}_*.npz"))]
+    for path in paths:
+        data = load_npz(path, CHUNK_ARRAYS)
+        if data is not None and len(data["index"]) >= stop - start:
+            return {k: v[: stop - start] for k, v in data.items()}
+    return None
 
 
 def collection_dir(robot: str, object_name: str, cfg: CollectConfig, grasps: GraspSet) -> Path:
@@ -454,75 +444,37 @@ def collect(
     """Run (or resume) ``cfg.n_attempts`` attempts over ``grasps``; returns the arrays of
     :data:`CHUNK_ARRAYS` (one entry per attempt, in attempt order). ``seconds`` is each
     attempt's wall time (s) when it ran (a resumed chunk keeps its own). Checkpoints go
-    to ``folder`` (default: :func:`collection_dir`)."""
+    to ``folder`` (default: :func:`collection_dir`). ``workers`` processes run the
+    chunks (1: in this process, in attempt order); ``log`` gets a line per chunk run."""
     spec = get_robot(robot) if isinstance(robot, str) else robot
     if len(grasps) == 0:
         raise ValueError(f"no grasps of {object_name} for {spec.name}")
     if folder is None:
         folder = collection_dir(spec.name, object_name, cfg, grasps)
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    starts = list(range(0, cfg.n_attempts, cfg.chunk))
-    chunks: dict[int, dict[str, np.ndarray]] = {}
-    todo = []
-    for s in starts:
-        stop = min(s + cfg.chunk, cfg.n_attempts)
-        path = folder / f"chunk_{s:07d}_{stop:07d}.npz"
-        data = _load_chunk(path) if path.exists() else None
-        if data is None:
-            # A chunk of a collection with a larger count covers this one's prefix.
-            for other in sorted(folder.glob(f"chunk_{s:07d}_*.npz")):
-                data = _load_chunk(other)
-                if data is not None and len(data["index"]) >= stop - s:
-                    data = {k: v[: stop - s] for k, v in data.items()}
-                    break
-                data = None
-        if data is not None:
-            chunks[s] = data
-        else:
-            todo.append((s, stop))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=cfg.n_attempts,
-            initial=cfg.n_attempts - sum(b - a for a, b in todo),
-            desc=f"{spec.name}/{object_name} motion attempts",
-            unit="attempt",
+    chunks = []
+    for start in range(0, cfg.n_attempts, cfg.chunk):
+        stop = min(start + cfg.chunk, cfg.n_attempts)
+        chunks.append(
+            Chunk(f"chunk_{start:07d}_{stop:07d}", (grasps, cfg, start, stop), stop - start)
         )
 
-    def done(start: int, stop: int, data: dict[str, np.ndarray]) -> None:
-        _save_chunk(folder / f"chunk_{start:07d}_{stop:07d}.npz", data)
-        chunks[start] = data
-        if bar is not None:
-            bar.update(stop - start)
+    def done(chunk: Chunk, data: Arrays) -> None:
         if log is not None:
+            _, _, start, stop = chunk.args
             log(f"attempts {start}-{stop}: {int(data['success'].sum())} successes")
 
-    try:
-        if workers <= 1 or len(todo) <= 1:
-            if todo:
-                gripper = MovingPadGripper(spec, object_name)
-                try:
-                    for start, stop in todo:
-                        done(start, stop, _run_chunk(gripper, grasps, cfg, range(start, stop)))
-                finally:
-                    gripper.close()
-        else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-
-            with ProcessPoolExecutor(
-                workers, initializer=_worker_init, initargs=(spec.name, object_name, grasps, cfg)
-            ) as pool:
-                futures = {pool.submit(_worker_chunk, a, b): (a, b) for a, b in todo}
-                for f in as_completed(futures):
-                    start, data = f.result()
-                    done(start, futures[f][1], data)
-    finally:
-        if bar is not None:
-            bar.close()
-    return {k: np.concatenate([chunks[s][k] for s in starts]) for k in CHUNK_ARRAYS}
+    with Runner(MovingPadGripper, (spec, object_name), workers) as runner:
+        out = runner.run(
+            _attempt_job,
+            chunks,
+            folder,
+            load=_load_attempts,
+            progress=progress,
+            desc=f"{spec.name}/{object_name} motion attempts",
+            unit="attempt",
+            on_done=done,
+        )
+    return {k: np.concatenate([d[k] for d in out.arrays]) for k in CHUNK_ARRAYS}
 
 
 __all__ = [
