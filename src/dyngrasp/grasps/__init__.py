@@ -15,7 +15,6 @@ __all__ = [
     "read_grasp_database",
     "sample_candidates",
     "validate",
-    "validate_database",
 ]
 
 _LAZY = {
@@ -27,7 +26,6 @@ _LAZY = {
     "grasps_show": "dyngrasp.grasps.show",
     "sample_candidates": "dyngrasp.grasps.sampling",
     "validate": "dyngrasp.grasps.evaluate",
-    "validate_database": "dyngrasp.grasps.evaluate",
 }
 
 

@@ -220,22 +220,6 @@ def validate(
     }
 
 
-def validate_database(
-    robot: str,
-    object_name: str,
-    trials: int = 20,
-    seed: int = VALIDATION_SEED,
-    workers: int = 1,
-    progress: bool = False,
-    directory=None,
-) -> dict:
-    """:func:`validate` the stored database of ``object_name`` for ``robot``."""
-    from dyngrasp.grasps.database import load_grasp_database
-
-    gs = load_grasp_database(robot, object_name, directory)
-    return validate(robot, object_name, gs.grasps, trials, seed, workers, progress)
-
-
 def _bar(progress: bool, total: int, desc: str):
     if not progress:
         return None
