@@ -203,25 +203,11 @@ def check_writable(path: str) -> None:
 
 
 # ---------------------------------------------------------------------------- artifacts
-#: The shipped artifacts each grasp ranking loads (as :mod:`dyngrasp.pipeline.rankers`
-#: does: the reachability map of the robot, the motion-aware model of each object).
-RANKING_NEEDS: dict[str, tuple[str, ...]] = {
-    "rm": ("reachability", "motion-aware"),
-    "reach": ("reachability",),
-    "motion": ("motion-aware",),
-}
-
-
 def method_needs(method: str) -> set[str]:
-    """The shipped artifacts a trial of ``method`` loads: ``grasps`` (its grasp databases,
-    when the method's grasps come from the database), ``reachability``, ``motion-aware``."""
+    """The shipped artifacts a trial of ``method`` loads (:attr:`Method.loads`)."""
     from dyngrasp.pipeline.methods import get_method
 
-    m = get_method(method)
-    needs = set(RANKING_NEEDS.get(m.ranking, ()))
-    if m.grasps == "database":
-        needs.add("grasps")
-    return needs
+    return get_method(method).loads
 
 
 def _some(what: str, absent: Sequence[str], objects: Sequence[str]) -> str:

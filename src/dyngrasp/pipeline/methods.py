@@ -106,7 +106,17 @@ class Method:
     def make_ranker(self, robot: RobotSpec, object_name: str) -> GraspRanker:
         """This method's ranker (loading the robot's reachability map and the object's
         motion-aware model as it needs)."""
-        return RANKERS[self.ranking](robot, object_name)
+        return RANKERS[self.ranking].make(robot, object_name)
+
+    @property
+    def loads(self) -> set[str]:
+        """The shipped artifacts a trial of this method loads: ``grasps`` (grasp
+        databases, when its grasps come from the database), ``reachability``,
+        ``motion-aware``."""
+        out = set(RANKERS[self.ranking].loads)
+        if self.grasps == "database":
+            out.add("grasps")
+        return out
 
 
 METHODS: dict[str, Method] = {

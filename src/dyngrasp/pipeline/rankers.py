@@ -13,13 +13,14 @@ generator. ``charged`` says whether the budget clock charges the ranking (the pa
 * :class:`RandomRanker`: ``size`` grasps drawn at random each cycle (the baseline);
 * :class:`AllGrasps`: every grasp, in database order.
 
-:data:`RANKERS` builds each by name for a robot and object (a method's ``ranking``).
+:data:`RANKERS` names each, how to build it for a robot and object, and what it loads.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -143,13 +144,24 @@ def merge_top(orders: list[np.ndarray], k: int) -> np.ndarray:
     return np.array(out, dtype=int)
 
 
-RANKERS: dict[str, Callable[[RobotSpec, str], GraspRanker]] = {
-    "rm": lambda robot, obj: MergedRanker(
-        [ReachabilityRanker(robot), MotionAwareRanker(robot, obj)]
+@dataclass(frozen=True)
+class RankerKind:
+    """A named ranking: how to build it for (robot, object name), and the shipped
+    artifacts it loads (``reachability``: the robot's map; ``motion-aware``: the object's
+    model for the robot's gripper)."""
+
+    make: Callable[[RobotSpec, str], GraspRanker]
+    loads: tuple[str, ...] = ()
+
+
+RANKERS: dict[str, RankerKind] = {
+    "rm": RankerKind(
+        lambda robot, obj: MergedRanker([ReachabilityRanker(robot), MotionAwareRanker(robot, obj)]),
+        ("reachability", "motion-aware"),
     ),
-    "reach": lambda robot, obj: ReachabilityRanker(robot),
-    "motion": lambda robot, obj: MotionAwareRanker(robot, obj),
-    "random": lambda robot, obj: RandomRanker(),
-    "all": lambda robot, obj: AllGrasps(),
+    "reach": RankerKind(lambda robot, obj: ReachabilityRanker(robot), ("reachability",)),
+    "motion": RankerKind(lambda robot, obj: MotionAwareRanker(robot, obj), ("motion-aware",)),
+    "random": RankerKind(lambda robot, obj: RandomRanker()),
+    "all": RankerKind(lambda robot, obj: AllGrasps()),
 }
-"""Ranker constructors by name, each taking (robot, object name)."""
+"""The rankings by name (a method's ``ranking``)."""
