@@ -21,18 +21,26 @@ The plan (:data:`FULL_PLAN`; :data:`QUICK_PLAN` for tests):
 5. Validation: ``validation_trials`` fresh noisy trials per kept grasp from a separate
    noise stream; the result goes into the JSON sidecar.
 
-Resumable: the candidates, the tallies and the stage reached are checkpointed atomically
-to ``cache_dir('grasps')`` every ``CHECKPOINT_S`` seconds; a rerun with the same plan
-continues where it stopped (trial noise depends only on the seed, grasp and trial index).
-The checkpoint is shared by every plan with the same candidate count and seed, so a
-bigger plan reuses the trials a smaller one ran and only adds the missing ones.
+Resumable: the checkpoint directory is ``cache_dir('grasps')/<robot>_<object>_<key>``,
+the key hashing the candidate count, the seed and the database version. It holds the
+candidates (``candidates.npz``) and the trials, in chunks of ``evaluate.CHUNK_TRIALS``
+named by a hash of their (grasp, trial) pairs (:func:`~.evaluate.trial_chunks`), each
+saved by :class:`dyngrasp.jobs.Runner` as it finishes. A stage's grasps and trials follow
+from the plan and the trials of the stages before it, so a rerun derives them again,
+loads the chunks already saved and runs only the missing ones. A plan with the same
+candidates loads the chunks it shares with another: its stages up to the first that
+differs, and the leading chunks of that stage when only its trial count differs (the
+trials of a stage go trial index by trial index over its grasps). With one worker, the
+build's trials run in one hand in stage, chunk and trial order; a resumed build's hand
+starts afresh at the first missing chunk, and as a trial's outcome can depend on the
+trials its hand ran before (:mod:`dyngrasp.grasps.evaluate`), the trials after that can
+come out differently from an uninterrupted build's. ``build_s`` in the statistics is the
+sampling's seconds plus the trial chunks' (summed over chunks, so more than the wall
+time with several workers).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -49,24 +57,24 @@ from dyngrasp.grasps.evaluate import (
     NOISE_YAW_RAD,
     VALIDATION_SEED,
     Tally,
-    TrialRunner,
     add_results,
     geometric_score,
     rank,
+    run_trial_chunk,
+    trial_chunks,
     validate,
 )
+from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.sampling import Candidates, sample_candidates
+from dyngrasp.jobs import Runner, load_npz, params_key, save_npz
 from dyngrasp.objects import object_names
-from dyngrasp.objects.models import object_model
+from dyngrasp.objects.models import ObjectModel, object_model
 from dyngrasp.paths import cache_dir
 from dyngrasp.robots import RobotSpec, get_robot
 from dyngrasp.sim.world import SOLVER_ITERATIONS, TIME_STEP
 
 DUPLICATE_M = 0.005
 DUPLICATE_RAD = float(np.deg2rad(15.0))
-CHECKPOINT_S = 30.0
-#: Trials run between checkpoint opportunities.
-JOB_CHUNK = 50
 
 
 @dataclass(frozen=True)
@@ -80,18 +88,10 @@ class BuildPlan:
     validation_trials: int
     seed: int = 0
 
-    def key(self) -> str:
-        """A hash of the whole plan (which stage a checkpoint reached is per plan)."""
-        return _hash({**asdict(self), "version": DATABASE_VERSION})
-
     def candidate_key(self) -> str:
         """A hash of what fixes the candidates and the trial noise: plans sharing it share
-        a checkpoint, so a bigger plan reuses a smaller one's trials."""
-        return _hash({"candidates": self.candidates, "seed": self.seed, "v": DATABASE_VERSION})
-
-
-def _hash(value: dict) -> str:
-    return hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()[:12]
+        a checkpoint directory, and with it the candidates and the trial chunks."""
+        return params_key({"candidates": self.candidates, "seed": self.seed, "v": DATABASE_VERSION})
 
 
 FULL_PLAN = BuildPlan(
@@ -138,42 +138,30 @@ def _near(g: np.ndarray, others: np.ndarray) -> bool:
     return bool(np.any(angle_between_rotations(others[close], g) < DUPLICATE_RAD))
 
 
-class _Checkpoint:
-    """The resumable state of one build, saved atomically as an npz in the cache."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.last = time.monotonic()
-
-    def load(self) -> dict | None:
-        if not self.path.exists():
-            return None
-        try:
-            with np.load(self.path, allow_pickle=False) as z:
-                return {k: np.array(z[k]) for k in z.files}
-        except (OSError, ValueError):
-            return None
-
-    def save(self, state: dict, force: bool = False) -> None:
-        if not force and time.monotonic() - self.last < CHECKPOINT_S:
-            return
-        tmp = self.path.with_name(f".{self.path.stem}.{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, **state)
-        os.replace(tmp, self.path)
-        self.last = time.monotonic()
-
-
-def _state(c: Candidates, plan: BuildPlan, members, tally: Tally, stage: int, elapsed) -> dict:
-    return {
-        **{f"cand_{k}": getattr(c, k) for k in Candidates.__dataclass_fields__},
-        **{f"members_{s}": np.asarray(m, np.int64) for s, m in enumerate(members)},
-        "plan_key": np.array(plan.key()),
-        "trials": tally.trials,
-        "successes": tally.successes,
-        "slip_sum_m": tally.slip_sum_m,
-        "stage": np.array(stage),
-        "elapsed_s": np.array(elapsed),
-    }
+def _candidates(
+    spec: RobotSpec,
+    object: str,
+    model: ObjectModel,
+    plan: BuildPlan,
+    folder: Path,
+    progress: bool,
+) -> tuple[Candidates, float]:
+    """The plan's candidates and the seconds (s) their sampling took: loaded from
+    ``folder/candidates.npz``, else sampled and saved there."""
+    fields = list(Candidates.__dataclass_fields__)
+    path = folder / "candidates.npz"
+    saved = load_npz(path, [*fields, "seconds"])
+    if saved is not None:
+        cand, seconds = Candidates(**{k: saved[k] for k in fields}), float(saved["seconds"])
+    else:
+        started = time.monotonic()
+        cand = sample_candidates(spec, model, plan.candidates, plan.seed, progress=progress)
+        seconds = time.monotonic() - started
+    if len(cand) == 0:
+        raise DyngraspError(f"no collision-free antipodal grasp of {object} for {spec.name}")
+    if saved is None:
+        save_npz(path, {**{k: getattr(cand, k) for k in fields}, "seconds": np.float64(seconds)})
+    return cand, seconds
 
 
 def build_grasps(
@@ -198,54 +186,32 @@ def build_grasps(
     spec = get_robot(robot) if isinstance(robot, str) else robot
     plan = plan or (QUICK_PLAN if quick else FULL_PLAN)
     model = object_model(object, "mesh")
-    ckpt = _Checkpoint(cache_dir("grasps") / f"{spec.name}_{object}_{plan.candidate_key()}.npz")
-    saved = ckpt.load()
-    started = time.monotonic()
-    elapsed0 = float(saved["elapsed_s"]) if saved is not None else 0.0
-
-    def elapsed() -> float:
-        return elapsed0 + time.monotonic() - started
-
-    if saved is not None:
-        cand = Candidates(**{k: saved[f"cand_{k}"] for k in Candidates.__dataclass_fields__})
-        tally = Tally(saved["trials"], saved["successes"], saved["slip_sum_m"])
-        stage, members = 0, []
-        if str(saved["plan_key"]) == plan.key():
-            stage = int(saved["stage"])
-            members = [saved[f"members_{s}"] for s in range(stage + 1) if f"members_{s}" in saved]
-    else:
-        cand = sample_candidates(spec, model, plan.candidates, plan.seed, progress=progress)
-        tally = Tally.zeros(len(cand))
-        stage, members = 0, []
-    if len(cand) == 0:
-        raise DyngraspError(f"no collision-free antipodal grasp of {object} for {spec.name}")
+    folder = cache_dir("grasps", f"{spec.name}_{object}_{plan.candidate_key()}")
+    cand, sampling_s = _candidates(spec, object, model, plan, folder, progress)
     score = geometric_score(cand)
     pool = diverse_pool(cand, plan.pool, score)
-    ckpt.save(_state(cand, plan, members, tally, stage, elapsed()), force=True)
-
-    with TrialRunner(spec, object, workers) as runner:
+    tally = Tally.zeros(len(cand))
+    members: list[np.ndarray] = []
+    trials_s = 0.0
+    with Runner(FloatingGripper, (spec, object), workers) as runner:
         for s, (n, total) in enumerate(plan.stages):
-            if s < stage:
-                continue
-            if len(members) <= s:
-                previous = pool if s == 0 else rank(tally, members[s - 1], score)
-                members.append(previous[:n])
-            entering = members[s]
-            jobs = [(int(i), k) for k in range(total) for i in entering if tally.trials[i] <= k]
-            bar = _bar(progress, len(jobs), f"{spec.name}/{object} stage {s + 1}")
-            for a in range(0, len(jobs), JOB_CHUNK):
-                chunk = jobs[a : a + JOB_CHUNK]
-                add_results(tally, runner.run(cand.grasps, chunk, plan.seed, BUILD_STREAM))
-                if bar is not None:
-                    bar.update(len(chunk))
-                ckpt.save(_state(cand, plan, members, tally, s, elapsed()))
-            if bar is not None:
-                bar.close()
-            stage = s + 1
-            ckpt.save(_state(cand, plan, members, tally, stage, elapsed()), force=True)
+            previous = pool if s == 0 else rank(tally, members[-1], score)
+            members.append(previous[:n])
+            jobs = [(int(i), k) for k in range(total) for i in members[-1] if tally.trials[i] <= k]
+            done = runner.run(
+                run_trial_chunk,
+                trial_chunks(cand.grasps, jobs, plan.seed, BUILD_STREAM),
+                folder,
+                progress=progress,
+                desc=f"{spec.name}/{object} stage {s + 1}",
+                unit="trial",
+            )
+            for arrays in done.arrays:
+                add_results(tally, arrays)
+                trials_s += float(arrays["seconds"])
     ranked = rank(tally, members[-1], score)
     kept = ranked[: plan.keep]
-    build_s = elapsed()
+    build_s = sampling_s + trials_s
     t_valid = time.monotonic()
     check = validate(
         spec,
@@ -322,14 +288,6 @@ def build_grasps(
     stats["path"] = str(path)
     stats["size_bytes"] = path.stat().st_size
     return stats
-
-
-def _bar(progress: bool, total: int, desc: str):
-    if not progress or total == 0:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="trial")
 
 
 __all__ = ["BuildPlan", "FULL_PLAN", "QUICK_PLAN", "build_grasps", "database_path"]

@@ -3,10 +3,17 @@
 Noise: each trial moves the object from its nominal rest pose by ``dx, dy`` uniform in
 +-``NOISE_XY_M`` (m) and turns it by ``dyaw`` uniform in +-``NOISE_YAW_RAD`` (rad, 20
 degrees) about the vertical, as the original did. The noise of trial ``k`` of grasp ``i``
-comes from ``numpy.random.default_rng([seed, stream, i, k])``, so every trial is
+comes from ``numpy.random.default_rng([seed, stream, i, k])``, so every trial's noise is
 reproducible on its own and a resumed build draws the same noise; ``stream``
 separates the build's trials (``BUILD_STREAM``) from the validation's
 (``VALIDATION_STREAM``).
+
+Trials run in chunks (:func:`trial_chunks`, :func:`run_trial_chunk`) on a
+:class:`dyngrasp.jobs.Runner` whose per-process state is a :class:`FloatingGripper`. A
+hand runs its chunks' trials one after the other, and a trial's outcome can depend on
+the trials the same hand ran before it (its PyBullet client is reused), so results
+repeat bit for bit when every hand runs the same sequence of trials, as with one
+worker.
 
 Ranking (:func:`rank`): by success rate (successes / trials), highest first; ties by the
 mean slip of the successful trials (the object's centre-of-mass displacement in the TCP
@@ -17,14 +24,15 @@ is less robust), smallest first; then by the geometric score of
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import hashlib
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.sampling import FRICTION_CONE_RAD, Candidates
-from dyngrasp.objects.models import object_model
+from dyngrasp.jobs import Arrays, Chunk, Runner
 from dyngrasp.robots import RobotSpec, get_robot
 
 NOISE_XY_M = 0.01
@@ -86,105 +94,56 @@ def rank(tally: Tally, index: np.ndarray, score: np.ndarray) -> np.ndarray:
     return index[order]
 
 
-def run_trials(
-    hand: FloatingGripper,
-    grasps: np.ndarray,
-    jobs: list[tuple[int, int]],
-    seed: int,
-    stream: int,
-) -> list[tuple[int, bool, float]]:
-    """Run trials ``jobs`` = [(grasp id, trial index)] of ``grasps`` (N, 4, 4) in ``hand``;
-    returns ``(grasp id, success, slip_m)`` per job."""
-    out = []
-    for gid, k in jobs:
+#: Trials per chunk of a build or a validation (a checkpoint every few seconds).
+CHUNK_TRIALS = 50
+
+
+def trial_chunks(
+    grasps: np.ndarray, jobs: np.ndarray | list[tuple[int, int]], seed: int, stream: int
+) -> list[Chunk]:
+    """Trials ``jobs`` (M, 2) = (grasp id, trial index) of ``grasps`` (N, 4, 4) as chunks
+    (:class:`dyngrasp.jobs.Chunk`, size in trials) of ``CHUNK_TRIALS`` consecutive jobs.
+    A chunk's args are its grasp poses, its jobs, ``seed`` and ``stream``; its name
+    ``trials_<hash>`` hashes its jobs, seed and stream."""
+    jobs = np.asarray(jobs, np.int64).reshape(-1, 2)
+    chunks = []
+    for a in range(0, len(jobs), CHUNK_TRIALS):
+        part = jobs[a : a + CHUNK_TRIALS]
+        h = hashlib.sha256(np.array([seed, stream], np.int64).tobytes() + part.tobytes())
+        args = (np.asarray(grasps)[part[:, 0]], part, int(seed), int(stream))
+        chunks.append(Chunk(f"trials_{h.hexdigest()[:16]}", args, len(part)))
+    return chunks
+
+
+def run_trial_chunk(hand: FloatingGripper, args: tuple) -> Arrays:
+    """Run the trials of a :func:`trial_chunks` chunk in ``hand``, in order. Returns
+    ``grasp``, ``trial`` (M,) its jobs, ``success`` (M,) bool, ``slip_m`` (M,) each
+    trial's slip (m, NaN when it failed) and ``seconds`` the chunk's wall time (s)."""
+    poses, jobs, seed, stream = args
+    t0 = time.perf_counter()
+    success = np.zeros(len(jobs), bool)
+    slip = np.full(len(jobs), np.nan)
+    for j, (gid, k) in enumerate(jobs):
         dx, dy, dyaw = trial_noise(seed, stream, gid, k)
-        r = hand.trial(grasps[gid], dx, dy, dyaw)
-        out.append((gid, r.success, r.slip_m))
-    return out
+        r = hand.trial(poses[j], dx, dy, dyaw)
+        success[j], slip[j] = r.success, r.slip_m
+    return {
+        "grasp": jobs[:, 0],
+        "trial": jobs[:, 1],
+        "success": success,
+        "slip_m": slip,
+        "seconds": np.float64(time.perf_counter() - t0),
+    }
 
 
-def add_results(tally: Tally, results: list[tuple[int, bool, float]]) -> None:
-    """Add trial results ``(grasp id, success, slip_m)`` to ``tally`` in place."""
-    for gid, ok, slip in results:
+def add_results(tally: Tally, trials: Arrays) -> None:
+    """Add a chunk's trials (:func:`run_trial_chunk`'s arrays) to ``tally`` in place, one
+    after the other in their order."""
+    for gid, ok, slip in zip(trials["grasp"], trials["success"], trials["slip_m"], strict=True):
         tally.trials[gid] += 1
         if ok:
             tally.successes[gid] += 1
             tally.slip_sum_m[gid] += slip
-
-
-_WORKER: dict = {}
-
-
-def _worker_init(robot_name: str, object_name: str) -> None:
-    _WORKER["hand"] = FloatingGripper(get_robot(robot_name), object_name)
-
-
-def _worker_run(grasps: np.ndarray, jobs: list, seed: int, stream: int) -> list:
-    return run_trials(_WORKER["hand"], grasps, jobs, seed, stream)
-
-
-class TrialRunner:
-    """Runs trials of one robot and object in this process (``workers`` = 1) or in a pool
-    of ``workers`` processes, each with its own PyBullet client."""
-
-    def __init__(self, robot: RobotSpec, object_name: str, workers: int = 1):
-        self.robot = robot
-        self.object_name = object_name
-        self.workers = max(1, int(workers))
-        self.hand: FloatingGripper | None = None
-        self.pool = None
-        if self.workers == 1:
-            self.hand = FloatingGripper(robot, object_name, object_model(object_name, "mesh"))
-        else:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor
-
-            self.pool = ProcessPoolExecutor(
-                self.workers,
-                mp_context=mp.get_context("spawn"),
-                initializer=_worker_init,
-                initargs=(robot.name, object_name),
-            )
-
-    def run(
-        self,
-        grasps: np.ndarray,
-        jobs: list[tuple[int, int]],
-        seed: int,
-        stream: int,
-        on_done: Callable[[int], None] | None = None,
-    ) -> list[tuple[int, bool, float]]:
-        """Run ``jobs`` = [(grasp id, trial index)]; ``on_done(n)`` after each n finished."""
-        if self.hand is not None:
-            out = []
-            for job in jobs:
-                out += run_trials(self.hand, grasps, [job], seed, stream)
-                if on_done:
-                    on_done(1)
-            return out
-        size = max(1, len(jobs) // (4 * self.workers))
-        chunks = [jobs[i : i + size] for i in range(0, len(jobs), size)]
-        futures = [self.pool.submit(_worker_run, grasps, c, seed, stream) for c in chunks]
-        out = []
-        for f, c in zip(futures, chunks, strict=True):
-            out += f.result()
-            if on_done:
-                on_done(len(c))
-        return out
-
-    def close(self) -> None:
-        if self.hand is not None:
-            self.hand.close()
-            self.hand = None
-        if self.pool is not None:
-            self.pool.shutdown()
-            self.pool = None
-
-    def __enter__(self) -> TrialRunner:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def validate(
@@ -197,20 +156,24 @@ def validate(
     progress: bool = False,
 ) -> dict:
     """Fresh noisy trials of ``grasps`` (N, 4, 4, object frame), ``trials`` each, drawn from
-    the validation noise stream. Returns ``{"trials_per_grasp", "seed", "success",
+    the validation noise stream, in a new hand per process (``workers`` processes; 1: in
+    this one). Nothing is cached. Returns ``{"trials_per_grasp", "seed", "success",
     "per_grasp"}``: the overall success fraction and each grasp's."""
     robot = get_robot(robot) if isinstance(robot, str) else robot
     n = len(grasps)
     tally = Tally.zeros(n)
     jobs = [(i, k) for i in range(n) for k in range(trials)]
-    bar = _bar(progress, len(jobs), f"validate {robot.name}/{object_name}")
-    with TrialRunner(robot, object_name, workers) as runner:
-        add_results(
-            tally,
-            runner.run(grasps, jobs, seed, VALIDATION_STREAM, bar.update if bar else None),
+    chunks = trial_chunks(grasps, jobs, seed, VALIDATION_STREAM)
+    with Runner(FloatingGripper, (robot, object_name), workers) as runner:
+        done = runner.run(
+            run_trial_chunk,
+            chunks,
+            progress=progress,
+            desc=f"validate {robot.name}/{object_name}",
+            unit="trial",
         )
-    if bar is not None:
-        bar.close()
+    for arrays in done.arrays:
+        add_results(tally, arrays)
     total = int(tally.trials.sum())
     return {
         "trials_per_grasp": int(trials),
@@ -218,11 +181,3 @@ def validate(
         "success": float(tally.successes.sum() / total) if total else float("nan"),
         "per_grasp": [float(v) for v in tally.success_rate],
     }
-
-
-def _bar(progress: bool, total: int, desc: str):
-    if not progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="trial")
