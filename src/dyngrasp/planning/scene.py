@@ -343,6 +343,34 @@ class PlanningScene(CollisionChecker):
             if body not in self._grown
         )
 
+    def links_not_moved_by(self, joint: int) -> set[int]:
+        """PyBullet link indices of the arm that arm joint ``joint`` (0-based, in
+        ``robot.arm_joints`` order) does not move; -1 is the base."""
+        c = self.client
+        n = p.getNumJoints(self.arm, physicsClientId=c)
+        parent = {j: p.getJointInfo(self.arm, j, physicsClientId=c)[16] for j in range(n)}
+        moving = self.arm_idx[joint]
+
+        def moved(j: int) -> bool:
+            while j != -1:
+                if j == moving:
+                    return True
+                j = parent[j]
+            return False
+
+        return {-1} | {j for j in range(n) if not moved(j)}
+
+    def last_collision_among(self, links: set[int]) -> bool:
+        """After an exact check found a collision: does one of its disallowed contacts
+        involve only the arm's ``links`` (an arm link of ``links`` against another body,
+        or two arm links both in ``links``)?"""
+        for cp in p.getContactPoints(bodyA=self.arm, physicsClientId=self.client):
+            if cp[8] >= -self.margin or (cp[2], cp[3], cp[4]) in self._allowed:
+                continue
+            if cp[3] in links and (cp[2] != self.arm or cp[4] in links):
+                return True
+        return False
+
     def _exact_free(self, q: np.ndarray, ignore_target: bool) -> bool:
         self._set_q(q)
         return not self._colliding(ignore_target)

@@ -75,25 +75,10 @@ class Labeller:
         self.checks = 0
 
     def _links_not_turned_by_roll(self) -> set[int] | None:
-        """PyBullet link indices of the arm that the last arm joint does not move (-1 is
-        the base), or None when the scene does not expose what pruning needs."""
-        sc = self.scene
-        if not all(hasattr(sc, a) for a in ("client", "arm", "arm_idx", "margin", "_allowed")):
-            return None
-        from dyngrasp.bullet import pybullet as p
-
-        n = p.getNumJoints(sc.arm, physicsClientId=sc.client)
-        parent = {j: p.getJointInfo(sc.arm, j, physicsClientId=sc.client)[16] for j in range(n)}
-        last = sc.arm_idx[-1]
-
-        def turned(j: int) -> bool:
-            while j != -1:
-                if j == last:
-                    return True
-                j = parent[j]
-            return False
-
-        return {-1} | {j for j in range(n) if not turned(j)}
+        """The scene's link indices of the arm that the last arm joint does not move, or
+        None when the scene cannot say (then no configuration is pruned)."""
+        links = getattr(self.scene, "links_not_moved_by", None)
+        return None if links is None else links(len(self.spec.arm_joints) - 1)
 
     def _collision_ignores_roll(self) -> bool:
         """After a failed check: does a disallowed contact of the last checked
@@ -101,16 +86,7 @@ class Labeller:
         configuration collides at every value of that joint)?"""
         if self._fixed_links is None:
             return False
-        from dyngrasp.bullet import pybullet as p
-
-        sc = self.scene
-        fixed = self._fixed_links
-        for cp in p.getContactPoints(bodyA=sc.arm, physicsClientId=sc.client):
-            if cp[8] >= -sc.margin or (cp[2], cp[3], cp[4]) in sc._allowed:
-                continue
-            if cp[3] in fixed and (cp[2] != sc.arm or cp[4] in fixed):
-                return True
-        return False
+        return self.scene.last_collision_among(self._fixed_links)
 
     def close(self) -> None:
         self.scene.close()
