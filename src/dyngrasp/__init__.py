@@ -1,8 +1,4 @@
 """dyngrasp: grasping moving objects with reachability and motion awareness."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("dyngrasp")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0"
+#: The package version (the one place it is written: pyproject.toml reads it from here).
+__version__ = "0.5.0"
