@@ -13,9 +13,10 @@ from controller_fakes import (
     FixedRanker,
     grasp_set,
     side_grasp,
+    tcp_config,
     top_grasp,
 )
-from dyngrasp.geometry import Pose, angle_between_rotations
+from dyngrasp.geometry import Pose, angle_between_rotations, axis_angle_matrix, make_transform
 from dyngrasp.grasps.database import load_grasp_database
 from dyngrasp.motions import sample_tasks
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
@@ -209,6 +210,168 @@ def test_path_blocked_when_the_arm_arrives_before_the_target_has_moved_on(speed,
     assert cmd.status is expected
     assert (cmd.trajectory is None) == (expected is Status.PATH_BLOCKED)
     assert ctrl.cfg.hold_check_s == 0.0  # the motion itself, not the rest after it
+
+
+# ---------------------------------------------------------------------- CANGRASP
+def _tracked_to_pregrasp(**kw):
+    """A controller that planned once (t = 0) from home toward the top grasp's pre-grasp
+    of the static cube, and that pre-grasp (4, 4)."""
+    grasps = grasp_set(UR5, [top_grasp()])
+    ctrl = _fake_controller(grasps, **kw)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+    return ctrl, Pose(CUBE_AT).matrix() @ grasps.pregrasps[0]
+
+
+CANGRASP_DISTANCE_M = 1.1 * UR5.backoff_m
+CANGRASP_ANGLE_DEG = 20.0
+
+
+@pytest.mark.parametrize(
+    ("offset_m", "angle_deg", "holds"),
+    [
+        (0.0, 0.0, True),
+        (CANGRASP_DISTANCE_M - 0.002, 0.0, True),
+        (CANGRASP_DISTANCE_M + 0.002, 0.0, False),
+        (0.0, CANGRASP_ANGLE_DEG - 1.0, True),
+        (0.0, CANGRASP_ANGLE_DEG + 1.0, False),
+        (CANGRASP_DISTANCE_M - 0.002, CANGRASP_ANGLE_DEG - 1.0, True),
+        (CANGRASP_DISTANCE_M + 0.002, CANGRASP_ANGLE_DEG - 1.0, False),
+        (CANGRASP_DISTANCE_M - 0.002, CANGRASP_ANGLE_DEG + 1.0, False),
+    ],
+)
+def test_cangrasp_bounds_distance_and_angle_to_the_pregrasp(offset_m, angle_deg, holds):
+    ctrl, pre = _tracked_to_pregrasp()
+    cfg = ctrl.cfg
+    assert cfg.cangrasp_backoff_factor * UR5.backoff_m == pytest.approx(CANGRASP_DISTANCE_M)
+    assert cfg.cangrasp_angle_deg == CANGRASP_ANGLE_DEG
+    # the TCP moved off the pre-grasp along a skew direction and turned about a skew axis
+    direction = np.array([1.0, -1.0, 1.0]) / np.sqrt(3.0)
+    turn = axis_angle_matrix(np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0), np.radians(angle_deg))
+    pose = make_transform(np.eye(3), offset_m * direction) @ pre @ make_transform(turn, np.zeros(3))
+    q = tcp_config(UR5, pose, ctrl.trajectory.goal)
+    assert _close(fk(UR5, q), pose, 1e-6, 1e-4)
+    # after the tracking motion has arrived, the arm measured at q
+    t = ctrl.trajectory.end_time + 0.5
+    cmd = ctrl.cycle(ArmState(t, q, np.zeros(UR5.dof)))
+    assert cmd.status is (Status.APPROACHING if holds else Status.TRACKING)
+    assert (cmd.close_at is not None) == holds
+    assert ctrl.phase == ("grasping" if holds else "track")
+
+
+@pytest.mark.parametrize("estimate_now", [False, True])
+def test_cangrasp_uses_the_estimated_pose(estimate_now):
+    """The arm at the pre-grasp of the latest observation (t = 0) while the object, at
+    10 cm/s, has moved on by 10 cm at t = 1: CANGRASP on the latest observation holds; on
+    the estimate extrapolated to the present (``estimate_now``) it does not."""
+    grasps = grasp_set(UR5, [top_grasp()])
+    obj = _moving(CUBE_AT, (0.1, 0.0, 0.0))
+    ctrl = _fake_controller(
+        grasps, predictor="cv", config=ControllerConfig(estimate_now=estimate_now)
+    )
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+    q = tcp_config(UR5, obj(0.0).matrix() @ grasps.pregrasps[0], ctrl.trajectory.goal)
+    arm = ArmState(1.0, q, np.zeros(UR5.dof))
+    assert ctrl._can_grasp(arm) is not estimate_now
+    cmd = ctrl.cycle(arm)
+    assert cmd.status is (Status.TRACKING if estimate_now else Status.APPROACHING)
+
+
+# ---------------------------------------------------------------------- the final approach
+def _drive(ctrl, obj, t_end: float, dt: float = 0.2):
+    """A kinematic arm following the commanded trajectory exactly, observed and cycled
+    every ``dt`` s from t = 0; returns [(t, command, the trajectory before the cycle)]."""
+    log = []
+    t = 0.0
+    while t <= t_end:
+        ctrl.observe(t, obj(t))
+        before = ctrl.trajectory
+        q, qd = before.sample(t)
+        log.append((t, ctrl.cycle(ArmState(t, q, qd)), before))
+        t = round(t + dt, 6)
+    return log
+
+
+APPROACH_CASES = {
+    # hand-made top grasp, 5 cm wide: the hand's closing time (0.33 s) binds
+    "closing-time": (lambda: grasp_set(UR5, [top_grasp()], width_m=0.05), 0.1),
+    # the same, following the object for longer than the hand needs to close
+    "close-follow": (lambda: grasp_set(UR5, [top_grasp()], width_m=0.05), 0.6),
+    # the shipped cube database, every grasp offered
+    "database": (lambda: load_grasp_database("ur5", "cube"), 0.1),
+}
+CUBE_VELOCITY = (0.0, 0.03, 0.0)
+
+
+@pytest.fixture(scope="module", params=list(APPROACH_CASES))
+def approach(request):
+    """A drive toward the cube moving at 3 cm/s until 2 s after the final approach."""
+    make_grasps, close_follow_s = APPROACH_CASES[request.param]
+    ctrl = _fake_controller(
+        make_grasps(), predictor="cv", config=ControllerConfig(close_follow_s=close_follow_s)
+    )
+    obj = _moving(CUBE_AT, CUBE_VELOCITY)
+    log = _drive(ctrl, obj, t_end=8.0)
+    approaching = [k for k, (_, cmd, _) in enumerate(log) if cmd.status is Status.APPROACHING]
+    assert len(approaching) == 1, [cmd.status for _, cmd, _ in log]
+    return ctrl, obj, log, approaching[0]
+
+
+def test_statuses_run_waiting_tracking_approaching_done(approach):
+    ctrl, _, log, k = approach
+    statuses = [cmd.status for _, cmd, _ in log]
+    # the finite difference is ready at the second observation
+    assert statuses[0] is Status.WAITING
+    assert all(s is Status.TRACKING for s in statuses[1:k])
+    assert statuses[k] is Status.APPROACHING
+    assert len(statuses) > k + 1 and all(s is Status.DONE for s in statuses[k + 1 :])
+    for _, cmd, _ in log[k + 1 :]:
+        assert (cmd.trajectory, cmd.close_at, cmd.done_at, cmd.compute_s) == (None,) * 3 + (0.0,)
+    assert ctrl.stats.statuses == {"tracking": k - 1, "approaching": 1}
+    assert ctrl.stats.num_cycles == k
+    assert ctrl.stats.grasp_time_s == log[k][0]
+    assert ctrl.phase == "grasping"
+
+
+def test_final_approach_reaches_the_grasp_when_the_hand_closes(approach):
+    ctrl, obj, log, k = approach
+    t, cmd, before = log[k]
+    cfg, g, traj = ctrl.cfg, ctrl.current, cmd.trajectory
+    assert cmd.close_at == pytest.approx(t + cfg.approach_horizon_s)
+    # it starts when the plan is charged, where the previous trajectory is then
+    assert cmd.compute_s == pytest.approx(CLOCK.budget("plan"))
+    assert traj.t0 == pytest.approx(t + CLOCK.budget("plan"))
+    np.testing.assert_allclose(traj.positions[0], before.sample(traj.t0)[0], atol=1e-9)
+    # aligned with the pre-grasp half-way, at the grasp when the hand closes (the
+    # constant-velocity prediction of a linear motion is exact)
+    t_aligned = traj.t0 + cfg.align_fraction * (cmd.close_at - traj.t0)
+    pre = obj(t_aligned).matrix() @ ctrl.grasps.pregrasps[g]
+    assert _close(_tcp_at(traj, t_aligned), pre, 0.003, 1.0)
+    grasp = obj(cmd.close_at).matrix() @ ctrl.grasps.grasps[g]
+    assert _close(_tcp_at(traj, cmd.close_at), grasp, 0.003, 1.0)
+    # and not before: 0.3 s earlier the hand is still backing off along the approach
+    early = obj(cmd.close_at - 0.3).matrix() @ ctrl.grasps.grasps[g]
+    assert np.linalg.norm(_tcp_at(traj, cmd.close_at - 0.3)[:3, 3] - early[:3, 3]) > 0.01
+
+
+def test_final_approach_follows_the_object_while_the_hand_closes_then_lifts(approach):
+    ctrl, obj, log, k = approach
+    _, cmd, _ = log[k]
+    cfg, g, traj = ctrl.cfg, ctrl.current, cmd.trajectory
+    closing = UR5.closing_time_s(float(ctrl.grasps.width_m[g]))
+    assert closing == pytest.approx(ctrl.closing_time_s(g))
+    follow = max(cfg.close_follow_s, closing)
+    for tk in np.linspace(cmd.close_at, cmd.close_at + follow, 9):
+        grasp = obj(tk).matrix() @ ctrl.grasps.grasps[g]
+        assert _close(_tcp_at(traj, tk), grasp, 0.003, 1.0), tk
+    # then straight up by lift_m over lift_s, and the attempt is over hold_s later
+    lifted_from = obj(cmd.close_at + follow).matrix() @ ctrl.grasps.grasps[g]
+    end = _tcp_at(traj, traj.end_time)
+    np.testing.assert_allclose(end[:3, 3], lifted_from[:3, 3] + [0, 0, cfg.lift_m], atol=0.002)
+    assert traj.end_time == pytest.approx(cmd.close_at + follow + cfg.lift_s, abs=traj.dt)
+    assert cmd.done_at == pytest.approx(traj.end_time + cfg.hold_s)
 
 
 # ---------------------------------------------------------------------- in the planning scene
