@@ -8,6 +8,7 @@ horizon tests at the end plan in the PyBullet planning scene of a sampled task.
 import numpy as np
 import pytest
 
+import dyngrasp.pipeline.controller as controller_module
 from controller_fakes import (
     FakeChecker,
     FixedRanker,
@@ -22,16 +23,18 @@ from dyngrasp.motions import sample_tasks
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import (
+    IK_RETRY_S,
     ArmState,
     ControllerConfig,
     DynamicGraspController,
     Status,
+    joint_distance,
 )
 from dyngrasp.pipeline.methods import get_method
 from dyngrasp.pipeline.rankers import FILTER_SIZE
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.prediction import make_predictor
-from dyngrasp.robots import fk, get_robot
+from dyngrasp.robots import fk, get_robot, nearest_equivalent, solve_ik
 
 UR5 = get_robot("ur5")
 CLOCK = ComputeClock()
@@ -372,6 +375,91 @@ def test_final_approach_follows_the_object_while_the_hand_closes_then_lifts(appr
     np.testing.assert_allclose(end[:3, 3], lifted_from[:3, 3] + [0, 0, cfg.lift_m], atol=0.002)
     assert traj.end_time == pytest.approx(cmd.close_at + follow + cfg.lift_s, abs=traj.dt)
     assert cmd.done_at == pytest.approx(traj.end_time + cfg.hold_s)
+
+
+# ---------------------------------------------------------------------- grasp choice
+def _pregrasp_cost(grasps, g: int, obj: Pose, q: np.ndarray) -> float:
+    """Joint distance from ``q`` to the nearest IK solution of grasp ``g``'s pre-grasp."""
+    (sols,) = solve_ik(UR5, (obj.matrix() @ grasps.pregrasps[g])[None], seeds=q[None])
+    return float(np.min(joint_distance(nearest_equivalent(UR5, sols, q), q)))
+
+
+def test_grasp_switches_when_another_grasp_becomes_closest_in_joint_space():
+    """Two top grasps 20 cm either side of the object's centre; the arm waits above
+    (0.5, 0, 0.3). The object at y = -0.2 puts grasp 0 under the hand, at y = +0.2
+    grasp 1."""
+    grasps = grasp_set(UR5, [top_grasp((0.0, 0.2, 0.0)), top_grasp((0.0, -0.2, 0.0))])
+    q = tcp_config(UR5, top_grasp((0.5, 0.0, 0.3)), UR5.home)
+    arm = lambda t: ArmState(t, q, np.zeros(UR5.dof))  # noqa: E731
+    ctrl = _fake_controller(grasps)
+    picked = []
+    for t, y in [(0.0, -0.2), (0.2, -0.2), (0.4, 0.2), (0.6, 0.2)]:
+        obj = Pose((0.5, y, 0.1))
+        ctrl.observe(t, obj)
+        assert ctrl.cycle(arm(t)).status is Status.TRACKING
+        costs = [_pregrasp_cost(grasps, g, obj, q) for g in range(2)]
+        assert ctrl.current == int(np.argmin(costs)), costs
+        picked.append((ctrl.current, ctrl.stats.num_grasp_switches))
+    assert picked == [(0, 0), (0, 0), (1, 1), (1, 1)]
+
+
+@pytest.fixture
+def ik_calls(monkeypatch):
+    """Every ``solve_ik`` call of the controller, as its keyword arguments."""
+    calls = []
+    real = controller_module.solve_ik
+
+    def recording(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(controller_module, "solve_ik", recording)
+    return calls
+
+
+def test_a_failed_ik_target_gets_random_seeds_again_after_the_retry_time(ik_calls):
+    # grasp 0 reachable, grasp 1 3 m away: targets are [pre 0, pre 1, grasp 0, grasp 1]
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp(), top_grasp(FAR)]))
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert IK_RETRY_S == 1.0
+    allowed, failed_at = [], []
+    times = [0.0, 0.5, 0.9, 1.0, 1.5, 1.9, 2.0]
+    for t in times:
+        ik_calls.clear()
+        assert ctrl.cycle(_at_home(t)).status is Status.TRACKING
+        (call,) = ik_calls
+        assert call["random_if_unsolved"] is True
+        allowed.append(call["random_allowed"].tolist())
+        failed_at.append(dict(ctrl._ik_failed_at))
+    retried = [True, False, False, True, False, False, True]
+    assert allowed == [[True, r, True, r] for r in retried]
+    last = [0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 2.0]
+    assert failed_at == [{(1, False): f, (1, True): f} for f in last]
+    # once the object has moved so that grasp 1 is solved, its failure is forgotten
+    # (closed-form IK solves without random seeds) and grasp 0's is recorded
+    ctrl.observe(2.2, Pose((CUBE_AT[0] - FAR[0], CUBE_AT[1], CUBE_AT[2])))
+    assert ctrl.cycle(_at_home(2.4)).status is Status.TRACKING
+    assert ik_calls[-1]["random_allowed"].tolist() == [True, False, True, False]
+    assert ctrl._ik_failed_at == {(0, False): 2.4, (0, True): 2.4}
+    assert ctrl.current == 1
+
+
+@pytest.mark.parametrize("more_grasps", [0, 1, 2])
+def test_more_grasps_tries_further_batches_down_the_ranking(more_grasps):
+    """The ranking's first 10 grasps are out of reach, the 11th is reachable."""
+    grasps = grasp_set(UR5, [top_grasp(FAR)] * FILTER_SIZE + [top_grasp()])
+    ranker = FixedRanker(np.arange(FILTER_SIZE + 1))
+    ctrl = _fake_controller(grasps, ranker=ranker, config=ControllerConfig(more_grasps=more_grasps))
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert [size for _, _, size in ranker.calls] == [FILTER_SIZE * (more_grasps + 1)]
+    if more_grasps:
+        assert cmd.status is Status.TRACKING and ctrl.current == FILTER_SIZE
+        # the first batch's 20 IK targets, then the second's 2
+        assert ctrl.stats.num_ik_calls == 2 * FILTER_SIZE + 2
+    else:
+        assert cmd.status is Status.NO_REACHABLE_GRASP and ctrl.current is None
+        assert ctrl.stats.num_ik_calls == 2 * FILTER_SIZE
 
 
 # ---------------------------------------------------------------------- in the planning scene
