@@ -5,6 +5,11 @@ Most tests drive :class:`DynamicGraspController` with the geometric collision ch
 horizon tests at the end plan in the PyBullet planning scene of a sampled task.
 """
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -460,6 +465,35 @@ def test_more_grasps_tries_further_batches_down_the_ranking(more_grasps):
     else:
         assert cmd.status is Status.NO_REACHABLE_GRASP and ctrl.current is None
         assert ctrl.stats.num_ik_calls == 2 * FILTER_SIZE
+
+
+# ---------------------------------------------------------------------- no physics engine
+def test_the_controller_runs_without_pybullet():
+    """In a fresh interpreter, importing the controller and running cycles over the fake
+    checker leaves PyBullet unimported."""
+    code = f"""
+import json, sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+import dyngrasp.pipeline.controller as c
+imported = "pybullet" in sys.modules
+import numpy as np
+from controller_fakes import FakeChecker, grasp_set, top_grasp
+from dyngrasp.geometry import Pose
+from dyngrasp.prediction import make_predictor
+from dyngrasp.robots import get_robot
+robot = get_robot("ur5")
+ctrl = c.DynamicGraspController(
+    robot, grasp_set(robot, [top_grasp()]), make_predictor("none"), FakeChecker(robot),
+    "cube", -0.025,
+)
+ctrl.observe(0.0, Pose((0.5, -0.25, 0.1)))
+status = ctrl.cycle(c.ArmState(0.0, robot.home, np.zeros(6))).status.value
+print(json.dumps([imported, status, "pybullet" in sys.modules]))
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, "tracking", False]
 
 
 # ---------------------------------------------------------------------- in the planning scene
