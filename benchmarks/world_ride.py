@@ -17,6 +17,7 @@ import numpy as np
 
 from dyngrasp.motions import sample_tasks
 from dyngrasp.objects import object_names
+from dyngrasp.options import option
 from dyngrasp.robots import get_robot
 from dyngrasp.sim.world import World
 
@@ -46,7 +47,8 @@ def step_rate(kind: str, steps: int = 2400) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--objects", default="mesh", choices=["mesh", "primitive"])
+    kind = option("object_kind")
+    ap.add_argument(kind.cli_flag, dest="objects", type=kind.parse, default=kind.default)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     rows = [ride(o, a.objects) for o in object_names()]

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, make_dataclass
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
 
 
 def _predictor_names() -> Sequence[str]:
@@ -37,12 +38,6 @@ def _method_names() -> Sequence[str]:
     from dyngrasp.pipeline.methods import METHODS
 
     return tuple(METHODS)
-
-
-def _clock_modes() -> Sequence[str]:
-    from dyngrasp.pipeline.clock import CLOCK_MODES
-
-    return CLOCK_MODES
 
 
 @dataclass(frozen=True)
@@ -147,9 +142,9 @@ OPTIONS: tuple[Option, ...] = (
     Option(
         "clock",
         str,
-        "budget",
+        DEFAULT_CLOCK,
         "computation clock: budget charges the paper's fixed costs, measured the wall time",
-        choices=_clock_modes,
+        choices=CLOCK_MODES,
         always_in_id=True,
     ),
     Option(

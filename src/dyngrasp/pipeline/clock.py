@@ -15,13 +15,15 @@ from dyngrasp.errors import DyngraspError
 
 BUDGET_S = {"rank": 0.135, "ik": 0.01, "plan": 0.14}
 CLOCK_MODES = ("budget", "measured")
+#: The paper's clock, the default of every trial.
+DEFAULT_CLOCK = "budget"
 
 
 @dataclass
 class ComputeClock:
     """Accumulates the charge (s of simulated time) of one control cycle."""
 
-    mode: str = "budget"
+    mode: str = DEFAULT_CLOCK
     scale: float = 1.0
     charged_s: float = 0.0
     wall_s: dict[str, list[float]] = field(default_factory=dict)

@@ -36,10 +36,10 @@ from dyngrasp.pipeline.methods import Method, get_method
 from dyngrasp.pipeline.result import TrialResult
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
-from dyngrasp.prediction import make_predictor
+from dyngrasp.prediction.factory import predictor_for_sensor
 from dyngrasp.robots import get_robot
 from dyngrasp.sim import judge
-from dyngrasp.sim.perception import PerceptionSpec, PoseSensor
+from dyngrasp.sim.perception import PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8
@@ -100,7 +100,7 @@ def _camera_target(task: Task) -> tuple[float, float, float]:
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
     grasps = method.make_grasps(task.object, robot, opts.object_kind)
     name = method.predictor or opts.predictor
-    predictor = make_predictor(name, **_predictor_options(name, world, opts.perception()))
+    predictor = predictor_for_sensor(name, opts.perception().noise_m, truth=_oracle(world))
     return DynamicGraspController(
         robot,
         grasps,
@@ -113,23 +113,6 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         ranker=method.make_ranker(robot, task.object),
         seed=task.seed,
     )
-
-
-#: Observation noise (m) the filters assume for the simulator's exact poses: a small floor
-#: keeps the Kalman gain finite (the prediction benchmark measured it best at 0.5 mm).
-EXACT_POSE_SIGMA_M = 0.0005
-
-
-def _predictor_options(name: str, world: World, sensor: PerceptionSpec) -> dict:
-    """Constructor options of predictor ``name`` for the sensor's pose observations (the
-    filters are told the sensor's position noise, never the true trajectory)."""
-    if name == "oracle":
-        return {"fn": _oracle(world)}
-    if name in ("kf", "kf-cv", "kf-ca"):
-        return {"sigma": max(EXACT_POSE_SIGMA_M, sensor.noise_m)}
-    if name == "lstm":
-        return {"noise_m": sensor.noise_m}
-    return {}
 
 
 def _oracle(world: World):

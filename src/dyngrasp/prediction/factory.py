@@ -15,7 +15,13 @@ from dyngrasp.prediction.baselines import (
 from dyngrasp.prediction.kalman import KalmanPredictor
 from dyngrasp.prediction.lstm import LSTMPredictor
 
-__all__ = ["PREDICTORS", "PREDICTOR_NAMES", "UnknownPredictorError", "make_predictor"]
+__all__ = [
+    "PREDICTORS",
+    "PREDICTOR_NAMES",
+    "UnknownPredictorError",
+    "make_predictor",
+    "predictor_for_sensor",
+]
 
 KF_DEFAULT_MODEL = "ca"
 """Model behind ``'kf'``: constant acceleration, as the original code used.
@@ -73,3 +79,24 @@ def make_predictor(name: str, **kw: Any) -> Predictor:
             f"unknown predictor {name!r}; choose one of: {', '.join(PREDICTOR_NAMES)}"
         )
     return PREDICTORS[key](**kw)
+
+
+#: Observation noise (m) the filters assume for exact poses: a small floor keeps the Kalman
+#: gain finite (the prediction benchmark measured it best at 0.5 mm).
+EXACT_POSE_SIGMA_M = 0.0005
+
+
+def predictor_for_sensor(
+    name: str, noise_m: float, truth: Callable[[float], Any] | None = None
+) -> Predictor:
+    """Predictor ``name`` for a pose sensor whose position noise is ``noise_m`` (m, std
+    per axis): the filters are told the sensor's noise, never the true trajectory; only
+    ``'oracle'`` (diagnosis) reads ``truth`` (time s -> true Pose)."""
+    key = str(name).strip().lower()
+    if key == "oracle":
+        return make_predictor(key, fn=truth)
+    if key in ("kf", "kf-cv", "kf-ca"):
+        return make_predictor(key, sigma=max(EXACT_POSE_SIGMA_M, noise_m))
+    if key == "lstm":
+        return make_predictor(key, noise_m=noise_m)
+    return make_predictor(key)

@@ -15,6 +15,7 @@ random stream of a trial unchanged.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -22,18 +23,20 @@ import numpy as np
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import Pose, axis_angle_matrix, make_transform
+from dyngrasp.options import option
 
 
 @dataclass(frozen=True)
 class PerceptionSpec:
     """The sensor: rate (Hz), noise (m and rad, standard deviations per axis), latency (s)
-    and the probability that a frame is lost."""
+    and the probability that a frame is lost; the defaults are the trial options' (the
+    paper's sensor), in SI units."""
 
-    rate_hz: float = 5.0
-    noise_m: float = 0.0
-    noise_rad: float = 0.0
-    latency_s: float = 0.0
-    dropout: float = 0.0
+    rate_hz: float = option("pose_rate_hz").default
+    noise_m: float = option("pose_noise_mm").default / 1e3
+    noise_rad: float = math.radians(option("pose_noise_deg").default)
+    latency_s: float = option("pose_latency_ms").default / 1e3
+    dropout: float = option("pose_dropout").default
 
     def __post_init__(self) -> None:
         checks = [
