@@ -382,6 +382,31 @@ def test_final_approach_follows_the_object_while_the_hand_closes_then_lifts(appr
     assert cmd.done_at == pytest.approx(traj.end_time + cfg.hold_s)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="PICKGRASP accepts the grasp configuration with grasp_margin_m (3 mm) of "
+    "penetration tolerated against everything but only the target is ignored in the final "
+    "approach, whose trajectory is checked at the scene's own margin (0): a grasp within "
+    "3 mm of the pad (here a floor) is tracked, CANGRASP holds, and the final approach is "
+    "rejected every cycle, so the controller never grasps",
+)
+def test_a_grasp_accepted_within_the_grasp_margin_is_executed():
+    floor = CUBE_AT[2] + 0.002  # the grasp's TCP 2 mm under it: accepted by PICKGRASP
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), FakeChecker(UR5, floor_z=floor))
+    log = _drive(ctrl, lambda t: Pose(CUBE_AT), t_end=4.0)
+    statuses = [cmd.status for _, cmd, _ in log]
+    assert statuses[0] is Status.TRACKING  # PICKGRASP accepted the grasp
+    if ctrl.phase == "track":
+        # the arm rests at the pre-grasp, where CANGRASP holds, cycle after cycle
+        t_last = log[-1][0]
+        q, qd = ctrl.trajectory.sample(t_last)
+        pre = Pose(CUBE_AT).matrix() @ ctrl.grasps.pregrasps[0]
+        assert _close(fk(UR5, q), pre, 1e-4, 0.01)
+        assert ctrl._can_grasp(ArmState(t_last, q, qd))
+    assert Status.APPROACHING in statuses, statuses
+
+
 # ---------------------------------------------------------------------- grasp choice
 def _pregrasp_cost(grasps, g: int, obj: Pose, q: np.ndarray) -> float:
     """Joint distance from ``q`` to the nearest IK solution of grasp ``g``'s pre-grasp."""
