@@ -114,7 +114,7 @@ def test_a_changed_parameter_gives_another_cache_directory(tmp_path, monkeypatch
     assert job_dir("toy", "ur5-", {**params, "grid": {"r": 0.1, "n": 4}}) != d
     assert job_dir("toy", "mico-", params) != d
 
-    from dyngrasp.grasps.types import GraspSet
+    from dyngrasp.grasps.grasp_set import GraspSet
     from dyngrasp.quality.collect import CollectConfig, collection_dir
 
     grasps = GraspSet("cube", "ur5", np.eye(4)[None], np.eye(4)[None], np.ones(1), np.ones(1))

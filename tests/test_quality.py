@@ -7,7 +7,7 @@ import pytest
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import make_transform, rotation_x, rotation_z
-from dyngrasp.grasps.types import GraspSet, backoff
+from dyngrasp.grasps.grasp_set import GraspSet, backoff
 from dyngrasp.quality.features import (
     FEATURE_NAMES,
     N_FEATURES,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.grasps.types import GraspSet, backoff
+from dyngrasp.grasps.grasp_set import GraspSet, backoff
 from dyngrasp.reachability import (
     MAP_DIR,
     ReachabilityMap,

@@ -6,7 +6,7 @@ in this process (``workers`` = 1) or in a pool of ``workers`` processes; either 
 process builds its ``state`` (a simulator, a labeller) once, with ``init(*init_args)``,
 and reuses it for every chunk it computes. In this process the chunks run in list order.
 
-With a ``directory`` (a directory under :func:`dyngrasp.paths.cache_dir` named by a hash
+With a ``directory`` (a directory under :func:`dyngrasp.files.cache_dir` named by a hash
 of the parameters that decide the results, such as :func:`job_dir` makes), every computed
 chunk is written there atomically as ``<name>.npz`` as soon as it is done, and a chunk
 whose file already loads is not computed again: an interrupted job resumes where it
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from dyngrasp.paths import cache_dir
+from dyngrasp.files import cache_dir
 
 #: A chunk's result: named arrays.
 Arrays = dict[str, np.ndarray]

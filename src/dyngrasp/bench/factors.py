@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.bench.report import summarise, wilson
+from dyngrasp.files import atomic_write_text
 from dyngrasp.options import defaults, departures
-from dyngrasp.paths import atomic_write_text
 
 
 def options_of(row: dict) -> dict:

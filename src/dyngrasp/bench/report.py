@@ -17,7 +17,7 @@ import numpy as np
 from dyngrasp.bench.paper import METHOD_LABELS, METHODS, PAPER_TABLE1, SCENARIOS
 from dyngrasp.bench.store import ResultStore
 from dyngrasp.errors import DyngraspError
-from dyngrasp.paths import atomic_write_text
+from dyngrasp.files import atomic_write_text
 
 Z95 = 1.959963984540054
 

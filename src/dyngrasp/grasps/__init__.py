@@ -1,7 +1,7 @@
 """Grasps of an object for a gripper: the set type, pre-grasps, a geometric set, and the
 grasp databases (sampling, floating-gripper evaluation, storage, build, show)."""
 
-from dyngrasp.grasps.types import GraspSet, backoff, frame_from_axes
+from dyngrasp.grasps.grasp_set import GraspSet, backoff, frame_from_axes
 
 __all__ = [
     "FloatingGripper",

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.files import cache_dir
 from dyngrasp.geometry import angle_between_rotations
 from dyngrasp.grasps import floating, sampling
 from dyngrasp.grasps.database import DATABASE_VERSION, database_path, save_grasp_database
@@ -69,7 +70,6 @@ from dyngrasp.grasps.sampling import Candidates, sample_candidates
 from dyngrasp.jobs import Runner, load_npz, params_key, save_npz
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import ObjectModel, object_model
-from dyngrasp.paths import cache_dir
 from dyngrasp.robots import RobotSpec, get_robot
 from dyngrasp.sim.world import SOLVER_ITERATIONS, TIME_STEP
 

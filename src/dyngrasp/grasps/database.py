@@ -3,7 +3,7 @@
 The directory is the package's ``data/grasps`` (shipped) unless one is given. The npz
 (compressed, no pickled objects: it loads with ``allow_pickle=False``) holds, in the object
 frame (origin at the centre of mass, z up) and the TCP convention of
-:mod:`dyngrasp.grasps.types`:
+:mod:`dyngrasp.grasps.grasp_set`:
 
 * ``grasps``, ``pregrasps`` (N, 4, 4) float64: TCP poses, most robust first;
 * ``success_rate`` (N,) float64: successes / trials of the build's noisy trials;
@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.grasps.types import GraspSet
-from dyngrasp.paths import DATA_DIR, atomic_write_text
+from dyngrasp.files import DATA_DIR, atomic_write_text
+from dyngrasp.grasps.grasp_set import GraspSet
 
 DATABASE_VERSION = 1
 ARRAYS = ("grasps", "pregrasps", "success_rate", "trials", "width_m", "slip_m")

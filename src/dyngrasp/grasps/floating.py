@@ -137,7 +137,7 @@ def hand_urdf(robot: RobotSpec) -> Path:
 
 
 @dataclass(frozen=True)
-class TrialResult:
+class FloatingTrialResult:
     """One trial: ``success``; ``slip_m`` the displacement (m) of the object's centre of
     mass in the TCP frame from the end of the close to the end of the trial (NaN unless
     successful); ``steps`` the physics steps simulated."""
@@ -308,7 +308,7 @@ class FloatingGripper:
     def trial(self, grasp: np.ndarray, dx: float = 0.0, dy: float = 0.0, dyaw: float = 0.0):
         """Run one trial of ``grasp`` (4x4 TCP pose in the object frame) with the object
         moved by ``dx``, ``dy`` (m) and turned by ``dyaw`` (rad); returns a
-        :class:`TrialResult`."""
+        :class:`FloatingTrialResult`."""
         c, robot = self.client, self.robot
         start = self.steps
         nominal = self.nominal_object_pose()
@@ -317,8 +317,8 @@ class FloatingGripper:
         p.resetBasePositionAndOrientation(self.object, pos, quat, physicsClientId=c)
         p.resetBaseVelocity(self.object, [0, 0, 0], [0, 0, 0], physicsClientId=c)
 
-        def failed() -> TrialResult:
-            return TrialResult(False, float("nan"), self.steps - start)
+        def failed() -> FloatingTrialResult:
+            return FloatingTrialResult(False, float("nan"), self.steps - start)
 
         grasp_w = nominal @ np.asarray(grasp, float)
         approach = grasp_w[:3, 2]
@@ -391,7 +391,7 @@ class FloatingGripper:
             return failed()
         held_now = invert_transform(self.tcp_pose()) @ self._object_pose()
         slip = float(np.linalg.norm(held_now[:3, 3] - held_at[:3, 3]))
-        return TrialResult(True, slip, self.steps - start)
+        return FloatingTrialResult(True, slip, self.steps - start)
 
     def close(self) -> None:
         if self.client is not None:

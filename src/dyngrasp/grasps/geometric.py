@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.grasps.types import GraspSet, backoff, frame_from_axes
+from dyngrasp.grasps.grasp_set import GraspSet, backoff, frame_from_axes
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.robots import RobotSpec
 

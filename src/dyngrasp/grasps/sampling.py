@@ -2,7 +2,7 @@
 
 All poses and points are in the object frame (origin at the centre of mass, z up; see
 :mod:`dyngrasp.objects.models`); grasp poses are TCP poses (z approach, y closing, see
-:mod:`dyngrasp.grasps.types`). The steps:
+:mod:`dyngrasp.grasps.grasp_set`). The steps:
 
 1. Points ``p`` are sampled uniformly on the surface of the canonical mesh (the YCB
    mesh; the cube's primitive boxes and cylinders otherwise), each with its outward face
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dyngrasp.grasps.floating import FloatingGripper
-from dyngrasp.grasps.types import backoff, frame_from_axes
+from dyngrasp.grasps.grasp_set import backoff, frame_from_axes
 from dyngrasp.objects.models import ObjectModel, canonical_mesh
 from dyngrasp.robots import RobotSpec
 

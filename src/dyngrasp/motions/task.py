@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.files import atomic_write_text
 from dyngrasp.motions.scenarios import PATH_CHORD, get_scenario, scenario_names
 from dyngrasp.objects import object_names
-from dyngrasp.paths import atomic_write_text
 
 #: Robot names accepted before the robots layer lists its own (see :func:`robot_names`).
 #: Pad-centre height (m) of the pad lying on the floor (pad 0.10 x 0.10 x 0.02 m).

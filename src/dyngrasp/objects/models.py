@@ -25,6 +25,7 @@ import numpy as np
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.bullet import quiet_stdout
 from dyngrasp.errors import DyngraspError
+from dyngrasp.files import atomic_write_text, cache_dir
 from dyngrasp.geometry import rpy_to_matrix
 from dyngrasp.objects.registry import (
     OBJECT_LATERAL_FRICTION,
@@ -33,7 +34,6 @@ from dyngrasp.objects.registry import (
     ObjectSpec,
     get_object,
 )
-from dyngrasp.paths import atomic_write_text, cache_dir
 
 MODEL_KINDS = ("mesh", "primitive")
 _MODEL_VERSION = "1"

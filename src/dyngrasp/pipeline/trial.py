@@ -185,6 +185,6 @@ def write_result(path: str | Path, result: TrialResult) -> None:
     """Write the result JSON atomically."""
     import json
 
-    from dyngrasp.paths import atomic_write_text
+    from dyngrasp.files import atomic_write_text
 
     atomic_write_text(Path(path), json.dumps(result.to_dict(), indent=2) + "\n")

@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.paths import DATA_DIR
+from dyngrasp.files import DATA_DIR
 from dyngrasp.prediction.base import Predictor
 from dyngrasp.prediction.kalman import KalmanPredictor
 

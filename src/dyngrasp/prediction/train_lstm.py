@@ -64,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.paths import atomic_write_text
+from dyngrasp.files import atomic_write_text
 from dyngrasp.prediction.dataset import DT_S, FAMILIES, WindowSet, build_dataset
 from dyngrasp.prediction.lstm import (
     PARAM_NAMES,

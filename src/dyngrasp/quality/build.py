@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from dyngrasp import __version__
-from dyngrasp.paths import atomic_write_text
+from dyngrasp.files import atomic_write_text
 from dyngrasp.quality.bench import facing_stats
 from dyngrasp.quality.collect import OUTCOMES, CollectConfig, collect, database_digest
 from dyngrasp.quality.features import FEATURE_NAMES, motion_features

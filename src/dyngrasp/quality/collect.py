@@ -78,12 +78,12 @@ import numpy as np
 
 from dyngrasp.bullet import drive_fingers
 from dyngrasp.bullet import pybullet as p
+from dyngrasp.files import cache_dir
 from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
 from dyngrasp.grasps.floating import FloatingGripper
-from dyngrasp.grasps.types import GraspSet
+from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.jobs import Arrays, Chunk, Runner, load_npz, params_key
 from dyngrasp.objects.models import ObjectModel
-from dyngrasp.paths import cache_dir
 from dyngrasp.physical import PAD_FRICTION, PAD_MASS_KG, PAD_MAX_FORCE_N, PAD_SIZE_M
 from dyngrasp.robots import RobotSpec, get_robot
 from dyngrasp.robots.spec import CLOSE_EXTRA_S

@@ -43,8 +43,8 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.grasps.types import GraspSet
-from dyngrasp.paths import DATA_DIR
+from dyngrasp.files import DATA_DIR
+from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.quality.features import N_FEATURES, motion_columns, pose_features
 
 PARAM_NAMES = ("mean", "std", "w1", "b1", "w2", "b2", "w3", "b3")

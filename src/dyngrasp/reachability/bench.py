@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from dyngrasp.grasps.types import GraspSet
+from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.reachability.grid import sample_workspace_poses
 from dyngrasp.reachability.label import IKSettings, Labeller
 from dyngrasp.reachability.lookup import ReachabilityMap

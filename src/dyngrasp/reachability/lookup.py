@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.paths import DATA_DIR
+from dyngrasp.files import DATA_DIR
 from dyngrasp.reachability.grid import POLE_EPS, ReachGrid
 from dyngrasp.reachability.sdf import load_arrays, map_paths
 

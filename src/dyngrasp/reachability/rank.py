@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.grasps.types import GraspSet
+from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.reachability.lookup import ReachabilityMap
 
 

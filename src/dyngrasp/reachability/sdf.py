@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from dyngrasp.paths import atomic_write_text
+from dyngrasp.files import atomic_write_text
 from dyngrasp.reachability.grid import ReachGrid
 
 #: Metres of the distance metric per radian of azimuth, elevation or roll.

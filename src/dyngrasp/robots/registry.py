@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.paths import atomic_write_text
+from dyngrasp.files import atomic_write_text
 from dyngrasp.robots.from_urdf import robot_from_urdf
 from dyngrasp.robots.kinematics import parse_joints
 from dyngrasp.robots.mico import mico_spec, mico_urdf

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dyngrasp.files import atomic_write_text, cache_dir
 from dyngrasp.geometry import rpy_to_matrix
-from dyngrasp.paths import atomic_write_text, cache_dir
 
 VIRTUAL_MASS = 1e-3
 """Mass (kg) of frame-only links (tool flange, TCP): tiny but non-zero for PyBullet."""
