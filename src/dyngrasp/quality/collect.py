@@ -21,16 +21,13 @@ that error, at its largest scale.
 
 Each label is a deterministic function of the features (grasp, pre-grasp, speed,
 direction in the object frame): PyBullet is deterministic and nothing else is random.
-An earlier version of this collection made the hand track the object exactly and added
-the run-time errors as hidden random draws (a pose error of +-1 cm and +-20 degrees and a
-lag along the motion of up to 1 s); those labels carried no information about the motion
-the features could see (a hand tracking the object exactly sees it at rest in its moving
-frame, and the physics is the same as for a static grasp), and the trained networks
-stayed at the base rate (mean held-out accuracy 0.85 and 0.87, FPR 0.90 and 0.87, UR5
-and Mico). Those errors remain available (``noise_xy_m``, ``noise_yaw_rad``,
-``lag_s``, ``speed_error``, ``heading_error_rad``; 0 by default) together with
-``hand_follow``, the fraction of the object's velocity the hand follows (0 by default,
-the paper's; 1: exact tracking).
+Run-time errors are options, 0 by default (``noise_xy_m``, ``noise_yaw_rad``,
+``lag_s``, ``speed_error``, ``heading_error_rad``), with ``hand_follow``, the fraction of
+the object's velocity the hand follows (0, the paper's; 1: exact tracking). Drawn at
+random and hidden from the features, such errors would make the label depend on what the
+network cannot see: a hand tracking the object exactly sees it at rest in its moving
+frame, the physics of a static grasp, and the label then carries nothing about the
+motion.
 
 One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
 
