@@ -111,7 +111,8 @@ class ControllerStats:
     num_replans: int = 0
     num_grasp_switches: int = 0
     num_cycles: int = 0
-    #: Cycles per status (:class:`Status` value -> count).
+    #: Cycles that computed, per status (:class:`Status` value -> count); WAITING and
+    #: DONE cycles compute nothing and are not counted (nor in ``num_cycles``).
     statuses: dict[str, int] = field(default_factory=dict)
     grasp_time_s: float | None = None
     cycle_ms: list[float] = field(default_factory=list)
