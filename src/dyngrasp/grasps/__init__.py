@@ -2,6 +2,7 @@
 grasp databases (sampling, floating-gripper evaluation, storage, build, show)."""
 
 from dyngrasp.grasps.grasp_set import GraspSet, backoff, frame_from_axes
+from dyngrasp.lazy import lazy_attributes
 
 __all__ = [
     "FloatingGripper",
@@ -29,10 +30,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    """The database API, imported on first use (it pulls in PyBullet and the world)."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'dyngrasp.grasps' has no attribute {name!r}")
+#: The database API, imported on first use (it pulls in PyBullet and the world).
+__getattr__ = lazy_attributes(__name__, _LAZY)

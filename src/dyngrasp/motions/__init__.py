@@ -1,5 +1,6 @@
 """Conveyor trajectories as pure functions of time, task sampling per the paper, task files."""
 
+from dyngrasp.lazy import lazy_attributes
 from dyngrasp.motions.layout import (
     BASE_KEEPOUT_RADIUS_M,
     PAD_SIZE_M,
@@ -33,10 +34,5 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    # the plot (matplotlib, about 1 s to import) only when asked for
-    if name == "plot_tasks":
-        from dyngrasp.motions.plot import plot_tasks
-
-        return plot_tasks
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+#: The plot (matplotlib, about 1 s to import) only when asked for.
+__getattr__ = lazy_attributes(__name__, {"plot_tasks": "dyngrasp.motions.plot"})

@@ -62,9 +62,14 @@ class CollisionChecker(ABC):
                 return self.free(q, ignore_target)
             finally:
                 self.margin = saved
-        out = np.array([self._exact_free(x, ignore_target) for x in q], dtype=bool)
+        out = self._free_at_margin(q, ignore_target)
         self.checks += len(q)
         return out
+
+    def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:
+        """Collision-free flags (N,) of configurations ``q`` (N, dof) at :attr:`margin`:
+        each decided by :meth:`_exact_free` (a checker with a faster test overrides it)."""
+        return np.array([self._exact_free(x, ignore_target) for x in q], dtype=bool)
 
     def edge_all_free(
         self,

@@ -382,24 +382,13 @@ class PlanningScene(CollisionChecker):
             return np.zeros(len(q), np.int8)
         return self.spheres.status(q, ignore_target, self.margin)
 
-    def free(
-        self, q: np.ndarray, ignore_target: bool = False, margin_m: float | None = None
-    ) -> np.ndarray:
-        """Collision-free flags (N,) for configurations ``q`` (N, dof) or (dof,), with
-        ``margin_m`` (m) of penetration tolerated (None: :attr:`margin`): the sphere
-        filter's verdicts, the exact check for the rest."""
-        q = np.atleast_2d(q)
-        if margin_m is not None and margin_m != self.margin:
-            saved, self.margin = self.margin, margin_m
-            try:
-                return self.free(q, ignore_target)
-            finally:
-                self.margin = saved
+    def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:
+        """The sphere filter's verdicts, the exact check for the configurations it cannot
+        decide."""
         st = self.status(q, ignore_target)
         out = st > 0
         for i in np.flatnonzero(st == 0):
             out[i] = self._exact_free(q[i], ignore_target)
-        self.checks += len(q)
         return out
 
     def kernel_args(self, ignore_target: bool) -> tuple:

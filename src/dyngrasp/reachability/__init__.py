@@ -8,6 +8,7 @@ draws a slice. The grid, its coordinates and why: :mod:`dyngrasp.reachability.gr
 field's metric and file format: :mod:`dyngrasp.reachability.sdf`.
 """
 
+from dyngrasp.lazy import lazy_attributes
 from dyngrasp.reachability.grid import ReachGrid, default_grid, pose_coordinates
 from dyngrasp.reachability.label import IKSettings, Labeller, label_poses
 from dyngrasp.reachability.lookup import MAP_DIR, ReachabilityMap
@@ -36,10 +37,5 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    """The bench, build and plot entry points, imported on first use."""
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'dyngrasp.reachability' has no attribute {name!r}")
+#: The bench, build and plot entry points, imported on first use.
+__getattr__ = lazy_attributes(__name__, _LAZY)
