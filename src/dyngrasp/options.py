@@ -25,6 +25,7 @@ from dataclasses import dataclass, field, make_dataclass
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.objects.registry import MODEL_KINDS
 from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
 
 
@@ -160,7 +161,7 @@ OPTIONS: tuple[Option, ...] = (
         str,
         "mesh",
         "YCB meshes or procedural stand-ins",
-        choices=("mesh", "primitive"),
+        choices=MODEL_KINDS,
         flag="--objects",
         protocol=False,
         always_in_id=True,

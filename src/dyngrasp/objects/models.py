@@ -28,6 +28,7 @@ from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write_text, cache_dir
 from dyngrasp.geometry import rpy_to_matrix
 from dyngrasp.objects.registry import (
+    MODEL_KINDS,
     OBJECT_LATERAL_FRICTION,
     OBJECT_ROLLING_FRICTION,
     OBJECT_SPINNING_FRICTION,
@@ -35,7 +36,6 @@ from dyngrasp.objects.registry import (
     get_object,
 )
 
-MODEL_KINDS = ("mesh", "primitive")
 _MODEL_VERSION = "1"
 
 
@@ -200,7 +200,9 @@ def object_model(name: str, kind: str = "mesh") -> ObjectModel:
     """
     spec = get_object(name)
     if kind not in MODEL_KINDS:
-        raise DyngraspError(f"unknown object model kind {kind!r}: choose mesh or primitive")
+        raise DyngraspError(
+            f"unknown object model kind {kind!r}: choose one of {', '.join(MODEL_KINDS)}"
+        )
     if kind == "primitive" or spec.ycb is None:
         return _primitive_model(spec)
     return _mesh_model(spec)

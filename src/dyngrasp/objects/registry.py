@@ -15,6 +15,10 @@ from dataclasses import dataclass
 
 from dyngrasp.errors import DyngraspError
 
+#: How an object is modelled: its YCB mesh (convex-decomposed) or a procedural stand-in of
+#: boxes and cylinders (objects without a mesh, the cube, always use the stand-in).
+MODEL_KINDS = ("mesh", "primitive")
+
 OBJECT_LATERAL_FRICTION = 0.9
 OBJECT_ROLLING_FRICTION = 0.001
 OBJECT_SPINNING_FRICTION = 0.001

@@ -65,7 +65,7 @@ class World:
         self,
         task: Task,
         robot: RobotSpec,
-        object_kind: str = "mesh",
+        object_kind: str,
     ) -> None:
         self.task = task
         self.robot = robot
