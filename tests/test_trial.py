@@ -1,11 +1,11 @@
 import json
+from dataclasses import replace
 
 import pytest
 
 from dyngrasp.cli import main
 from dyngrasp.motions import sample_tasks, write_tasks
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
-from dyngrasp.sim.judge import FAILURE_REASONS
 
 FAST = TrialOptions(method="simple", object_kind="primitive")
 
@@ -14,7 +14,15 @@ def _strip(d: dict) -> dict:
     return {
         k: v
         for k, v in d.items()
-        if k not in ("wall_s", "planner_ms_p50", "planner_ms_p99", "cycle_ms_p50", "cycle_ms_p99")
+        if k
+        not in (
+            "wall_s",
+            "timing_s",
+            "planner_ms_p50",
+            "planner_ms_p99",
+            "cycle_ms_p50",
+            "cycle_ms_p99",
+        )
     }
 
 
@@ -34,10 +42,26 @@ def test_same_task_same_result():
     assert _strip(a) == _strip(b)
 
 
-def test_without_prediction_the_result_is_still_a_valid_verdict():
+def test_the_timing_parts_account_for_the_trial_wall_time():
+    from dyngrasp.pipeline.trial import TIMING_PARTS
+
+    r = run_trial(sample_tasks("ur5", "linear", ["cube"], 1, 0)[0], FAST)
+    assert tuple(r.timing_s) == TIMING_PARTS
+    assert all(v >= 0 for v in r.timing_s.values())
+    assert sum(r.timing_s.values()) == pytest.approx(r.wall_s, abs=0.01)
+    assert r.timing_s["physics"] > 0 and r.timing_s["setup"] > 0 and r.timing_s["controller"] > 0
+
+
+def test_without_prediction_the_hand_closes_where_the_object_was():
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
-    r = run_trial(task, TrialOptions(method="simple", object_kind="primitive", predictor="none"))
-    assert r.success or r.failure_reason in FAILURE_REASONS
+    blind = run_trial(
+        task, TrialOptions(method="simple", object_kind="primitive", predictor="none")
+    )
+    kf = run_trial(task, FAST)
+    # both reach the final approach; only the predicted one closes on the moving cube
+    assert blind.grasp_time_s is not None and kf.grasp_time_s is not None
+    assert (blind.success, blind.failure_reason) == (False, "missed")
+    assert kf.success
 
 
 def test_run_from_a_task_file_prints_the_result_contract(tmp_path, capsys):
@@ -149,6 +173,7 @@ def test_database_methods_grasp_moving_objects(method):
 
 def test_lstm_predictor_drives_a_trial():
     task = sample_tasks("ur5", "circular", ["cube"], 1, 0)[0]
-    r = run_trial(task, TrialOptions(method="simple", object_kind="primitive", predictor="lstm"))
-    assert r.success or r.failure_reason in FAILURE_REASONS
-    assert r.num_replans > 0
+    r = run_trial(task, replace(FAST, predictor="lstm"))
+    # the network's predictions reach a final approach and a verdict on it
+    assert r.num_replans > 0 and r.grasp_time_s is not None
+    assert r.failure_reason not in ("unreachable", "timeout", "physics_error")

@@ -106,15 +106,38 @@ def _worker(conn) -> None:
 
 @dataclass
 class SweepStats:
+    """What a sweep ran and where its time went. ``wall_s``: the sweep's wall time (s);
+    ``sim_s``: simulated time summed over the trials run; ``trial_wall_s`` and
+    ``parts_s``: the trials' wall time, in all and by part (``timing_s`` of the result
+    rows), summed over trials; ``workers``: how many ran at once."""
+
     total: int
     skipped: int
+    workers: int = 1
     ran: int = 0
     wall_s: float = 0.0
     sim_s: float = 0.0
+    trial_wall_s: float = 0.0
+    parts_s: dict[str, float] = field(default_factory=dict)
+
+    def record(self, result: dict) -> None:
+        """Count one finished trial's result row."""
+        self.ran += 1
+        self.sim_s += float(result.get("sim_time_s") or 0.0)
+        self.trial_wall_s += float(result.get("wall_s") or 0.0)
+        for part, seconds in (result.get("timing_s") or {}).items():
+            self.parts_s[part] = self.parts_s.get(part, 0.0) + float(seconds)
 
     def as_dict(self) -> dict:
+        """The stats with the rates: trials/s and simulated/wall over the sweep's wall
+        time, and ``outside_trials_s``, the workers' time not inside a trial (process
+        start, imports, handing trials over, waiting at the end): ``workers * wall_s``
+        less the trials' summed wall time."""
+        busy = self.workers * self.wall_s
         return {
             **asdict(self),
+            "parts_s": {k: round(v, 3) for k, v in self.parts_s.items()},
+            "outside_trials_s": round(max(0.0, busy - self.trial_wall_s), 3) if self.ran else None,
             "trials_per_s": self.ran / self.wall_s if self.wall_s > 0 else None,
             "sim_to_wall": self.sim_s / self.wall_s if self.wall_s > 0 else None,
         }
@@ -152,8 +175,7 @@ def run_local(
 
     def record(spec: TrialSpec, result: dict) -> None:
         store.add(spec.tid, spec.task_index, result, spec.options)
-        stats.ran += 1
-        stats.sim_s += float(result.get("sim_time_s") or 0.0)
+        stats.record(result)
         bar.update(1)
 
     idle = [start_worker() for _ in range(min(workers, len(todo)))]
@@ -229,20 +251,15 @@ def run_ray(
                 except Exception:  # noqa: BLE001  (a lost worker is a crashed trial)
                     result = _failed_result(spec, "crashed", now - start)
                 store.add(spec.tid, spec.task_index, result, spec.options)
-                stats.ran += 1
-                stats.sim_s += float(result.get("sim_time_s") or 0.0)
+                stats.record(result)
                 bar.update(1)
             for ref, (spec, start) in list(inflight.items()):
                 if now - start > wall_limit_s:
                     ray.cancel(ref, force=True)
                     del inflight[ref]
-                    store.add(
-                        spec.tid,
-                        spec.task_index,
-                        _failed_result(spec, "wall_limit", now - start),
-                        spec.options,
-                    )
-                    stats.ran += 1
+                    failed = _failed_result(spec, "wall_limit", now - start)
+                    store.add(spec.tid, spec.task_index, failed, spec.options)
+                    stats.record(failed)
                     bar.update(1)
     finally:
         bar.close()
@@ -270,7 +287,11 @@ def run_sweep(
             store.forget_sweep_failures(s.tid for s in grid)
         done = store.finished_ids()
         todo = [s for s in grid if s.tid not in done]
-        stats = SweepStats(total=len(grid), skipped=len(grid) - len(todo))
+        stats = SweepStats(
+            total=len(grid),
+            skipped=len(grid) - len(todo),
+            workers=min(workers, len(todo)) if backend == "local" else 1,
+        )
         t0 = time.perf_counter()
         if todo:
             if backend == "local":

@@ -10,6 +10,7 @@ artifacts its trials load; ``--robot all`` is every registered robot that has th
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from dyngrasp.cli.common import (
     MAX_COUNT,
@@ -84,12 +85,43 @@ def cmd_sweep(a) -> None:
         rerun_failures=a.rerun_failures,
         **limit,
     )
+    command_s = process_age_s()
+    if command_s is not None:
+        stats["command_wall_s"] = round(command_s, 3)
+        stats["sim_to_command_wall"] = stats["sim_s"] / command_s if command_s > 0 else None
     text = (
         f"{stats['ran']} trials run, {stats['skipped']} already done, {stats['rows']} rows in "
         f"{a.db}; {stats['trials_per_s'] or 0:.2f} trials/s, simulated/wall "
         f"{stats['sim_to_wall'] or 0:.1f}x"
     )
+    if command_s is not None:
+        text += f" ({stats['sim_to_command_wall'] or 0:.1f}x over the whole command)"
+    if stats["ran"]:
+        text += "\n" + time_by_part(stats)
     print_result(stats, a.json, text)
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux: from /proc), or None where unknown."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, IndexError, ValueError):
+        return None
+    return uptime - ticks / os.sysconf("SC_CLK_TCK")
+
+
+def time_by_part(stats: dict) -> str:
+    """One line: where the trials' wall time went, by part, summed over trials (s and %
+    of the workers' time), with the time the workers spent outside trials."""
+    parts = dict(stats["parts_s"])
+    if stats.get("outside_trials_s") is not None:
+        parts["outside trials"] = stats["outside_trials_s"]
+    total = sum(parts.values()) or 1.0
+    shown = sorted(parts.items(), key=lambda kv: -kv[1])
+    return "time by part (s, summed over workers): " + ", ".join(
+        f"{k} {v:.1f} ({100 * v / total:.0f}%)" for k, v in shown
+    )
 
 
 def cmd_report(a) -> None:

@@ -27,6 +27,9 @@ class TrialResult:
     cycle_ms_p50: float | None
     cycle_ms_p99: float | None
     wall_s: float
+    #: Wall time (s) by part of the trial (:data:`dyngrasp.pipeline.trial.TIMING_PARTS`);
+    #: None for a trial that did not run.
+    timing_s: dict[str, float] | None = None
     version: str = __version__
 
     @classmethod

@@ -51,10 +51,28 @@ def _percentile(x: list[float], q: float) -> float | None:
     return float(np.percentile(x, q)) if x else None
 
 
+#: The parts of a trial's wall time (``TrialResult.timing_s``): building the world, the
+#: planning scene and the controller; the pose sensor; the controller's observe and cycle
+#: calls; sampling the trajectory and commanding the arm and hand; moving the pad along
+#: the conveyor; PyBullet's step; the judge's checks; closing everything; and the rest.
+TIMING_PARTS = (
+    "setup",
+    "sensor",
+    "controller",
+    "commands",
+    "conveyor",
+    "physics",
+    "judge",
+    "teardown",
+    "other",
+)
+
+
 def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
     """Run one trial of ``task`` and judge it."""
     opts = options or TrialOptions()
     wall0 = time.perf_counter()
+    parts = dict.fromkeys(TIMING_PARTS, 0.0)
     method = get_method(opts.method)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind)
@@ -66,12 +84,19 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
 
             recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
-        success, reason = _drive(world, ctrl, task, opts, recorder)
+        parts["setup"] = time.perf_counter() - wall0
+        success, reason = _drive(world, ctrl, task, opts, recorder, parts)
     finally:
+        t_close = time.perf_counter()
         if recorder is not None:
             recorder.close()
         scene.close()
         world.close()
+        parts["teardown"] = time.perf_counter() - t_close
+    parts["physics"] = world.physics_s
+    parts["conveyor"] = world.conveyor_s
+    wall_s = time.perf_counter() - wall0
+    parts["other"] = max(0.0, wall_s - sum(parts.values()))
     s = ctrl.stats
     return TrialResult(
         task=task.to_dict(),
@@ -87,7 +112,8 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
         planner_ms_p99=_percentile(s.plan_ms, 99),
         cycle_ms_p50=_percentile(s.cycle_ms, 50),
         cycle_ms_p99=_percentile(s.cycle_ms, 99),
-        wall_s=round(time.perf_counter() - wall0, 3),
+        wall_s=round(wall_s, 3),
+        timing_s={k: round(v, 4) for k, v in parts.items()},
     )
 
 
@@ -127,8 +153,17 @@ def _oracle(world: World):
     return fn
 
 
-def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorder):
-    """The simulation loop; returns (success, failure_reason)."""
+def _drive(
+    world: World,
+    ctrl: DynamicGraspController,
+    task: Task,
+    opts,
+    recorder,
+    parts: dict[str, float],
+):
+    """The simulation loop; returns (success, failure_reason). Adds the wall time of the
+    sensor, controller, command and judge parts to ``parts`` (s)."""
+    clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
     pending = None
@@ -139,9 +174,13 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
     try:
         while True:
             t = world.t
+            t0 = clock()
             if sensor.due(t):
                 sensor.capture(t, world.target_pose())
-            for stamp, pose in sensor.deliver(t):
+            delivered = sensor.deliver(t)
+            t1 = clock()
+            parts["sensor"] += t1 - t0
+            for stamp, pose in delivered:
                 ctrl.observe(stamp, pose)
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
@@ -151,6 +190,8 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
                     busy_until = t + cmd.compute_s
                 else:
                     busy_until = sensor.next_arrival_s()
+            t2 = clock()
+            parts["controller"] += t2 - t1
             if pending is not None and t >= pending[0] - 1e-9:
                 cmd = pending[1]
                 pending = None
@@ -162,7 +203,9 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
                 world.command_gripper(close=True)
             q_cmd, qd_cmd = active.sample(t + TIME_STEP)
             world.command_arm(q_cmd, qd_cmd)
+            parts["commands"] += clock() - t2
             world.step()
+            t3 = clock()
             if recorder is not None:
                 recorder.maybe_capture(world.t)
             if world.step_count % MONITOR_EVERY_STEPS == 0:
@@ -177,6 +220,7 @@ def _drive(world: World, ctrl: DynamicGraspController, task: Task, opts, recorde
             if done_at is None and world.t >= limit:
                 reached = any(Status(k).found_grasp for k in ctrl.stats.statuses)
                 return False, "timeout" if reached else "unreachable"
+            parts["judge"] += clock() - t3
     except p.error:
         return False, "physics_error"
 

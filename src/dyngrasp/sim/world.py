@@ -12,6 +12,7 @@ and the arm is driven by its joint motors within the published effort limits.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +73,9 @@ class World:
         self.motion = ConveyorMotion(task)
         self.t = 0.0
         self.step_count = 0
+        #: Wall time (s) spent in PyBullet's step and in moving the pad, summed over steps.
+        self.physics_s = 0.0
+        self.conveyor_s = 0.0
         self.client = connect_direct()
         c = self.client
         p.setTimeStep(TIME_STEP, physicsClientId=c)
@@ -196,13 +200,17 @@ class World:
         """Advance ``n`` physics steps, moving the pad along the conveyor path."""
         c = self.client
         for _ in range(n):
+            t0 = time.perf_counter()
             self.step_count += 1
             self.t = self.step_count * TIME_STEP
             target = self.motion.position(self.t)
             p.changeConstraint(
                 self.pad_constraint, target.tolist(), maxForce=PAD_MAX_FORCE_N, physicsClientId=c
             )
+            t1 = time.perf_counter()
             p.stepSimulation(physicsClientId=c)
+            self.conveyor_s += t1 - t0
+            self.physics_s += time.perf_counter() - t1
 
     # ------------------------------------------------------------------ state
     def body_state(self, body: int) -> BodyState:
