@@ -18,6 +18,7 @@ Failures, one reason each (``FAILURE_REASONS``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,10 +56,9 @@ def monitor(world, target_in_hand: bool) -> str | None:
         if world.robot_touching(body):
             return "collision"
     for body, start in zip(world.obstacles, world.obstacle_start, strict=True):
-        pos = np.array(world.body_state(body).pose.position)
-        if world.tilt(body, start) > OBSTACLE_TIP_RAD or (
-            np.linalg.norm(pos[:2] - np.array(start.position[:2])) > OBSTACLE_SHIFT_M
-        ):
+        pos = world.position(body)
+        shift = math.hypot(pos[0] - start.position[0], pos[1] - start.position[1])
+        if world.tilt(body, start) > OBSTACLE_TIP_RAD or shift > OBSTACLE_SHIFT_M:
             return "knocked_over"
     if not target_in_hand:
         upright = world.tilt(world.target, world.target_start) <= TARGET_TIP_RAD

@@ -12,6 +12,7 @@ and the arm is driven by its joint motors within the published effort limits.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ from dyngrasp.bullet import (
     quiet_stdout,
 )
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose, quat_to_matrix, yaw_quat
+from dyngrasp.geometry import Pose, yaw_quat
 from dyngrasp.motions import ConveyorMotion, Task, slab_pose
 from dyngrasp.objects.models import object_model
 from dyngrasp.physical import (
@@ -39,6 +40,8 @@ from dyngrasp.physical import (
 from dyngrasp.robots import RobotSpec
 
 TIME_STEP = 1.0 / 240.0
+#: Physics steps of the pad's path evaluated at once (10 s).
+PAD_PATH_BLOCK = 2400
 SOLVER_ITERATIONS = 150
 FINGER_FRICTION = 1.2
 #: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
@@ -76,6 +79,7 @@ class World:
         #: Wall time (s) spent in PyBullet's step and in moving the pad, summed over steps.
         self.physics_s = 0.0
         self.conveyor_s = 0.0
+        self._pad_blocks: dict[int, list[list[float]]] = {}
         self.client = connect_direct()
         c = self.client
         p.setTimeStep(TIME_STEP, physicsClientId=c)
@@ -112,6 +116,12 @@ class World:
             p.resetJointState(self.arm, j, float(q), 0.0, physicsClientId=c)
             p.changeDynamics(self.arm, j, lateralFriction=FINGER_FRICTION, physicsClientId=c)
         self.finger_links = list(self.finger_idx)
+        #: The arm motors' effort limits (N m) and PD gains, as PyBullet takes them.
+        self._motor_limits = (
+            spec.max_effort.tolist(),
+            [ARM_POSITION_GAIN] * spec.dof,
+            [ARM_VELOCITY_GAIN] * spec.dof,
+        )
         self.command_arm(spec.home, np.zeros(spec.dof))
         self.gripper_closed = False
         self.command_gripper(close=False)
@@ -175,16 +185,16 @@ class World:
     # ------------------------------------------------------------------ commands
     def command_arm(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Joint position targets (rad) with velocity feed-forward (rad/s) for the arm."""
-        spec = self.robot
+        forces, kp, kd = self._motor_limits
         p.setJointMotorControlArray(
             self.arm,
             self.arm_idx,
             p.POSITION_CONTROL,
             targetPositions=np.asarray(q, float).tolist(),
             targetVelocities=np.asarray(qd, float).tolist(),
-            forces=spec.max_effort.tolist(),
-            positionGains=[ARM_POSITION_GAIN] * spec.dof,
-            velocityGains=[ARM_VELOCITY_GAIN] * spec.dof,
+            forces=forces,
+            positionGains=kp,
+            velocityGains=kd,
             physicsClientId=self.client,
         )
 
@@ -203,14 +213,27 @@ class World:
             t0 = time.perf_counter()
             self.step_count += 1
             self.t = self.step_count * TIME_STEP
-            target = self.motion.position(self.t)
             p.changeConstraint(
-                self.pad_constraint, target.tolist(), maxForce=PAD_MAX_FORCE_N, physicsClientId=c
+                self.pad_constraint,
+                self._pad_target(self.step_count),
+                maxForce=PAD_MAX_FORCE_N,
+                physicsClientId=c,
             )
             t1 = time.perf_counter()
             p.stepSimulation(physicsClientId=c)
             self.conveyor_s += t1 - t0
             self.physics_s += time.perf_counter() - t1
+
+    def _pad_target(self, step: int) -> list[float]:
+        """The pad's position (m) after physics step ``step``: the path evaluated for all
+        steps at once, in blocks of ``PAD_PATH_BLOCK`` steps (the same values as one
+        evaluation per step)."""
+        block, k = divmod(step - 1, PAD_PATH_BLOCK)
+        if block not in self._pad_blocks:
+            first = block * PAD_PATH_BLOCK + 1
+            steps = np.arange(first, first + PAD_PATH_BLOCK)
+            self._pad_blocks[block] = self.motion.position(steps * TIME_STEP).tolist()
+        return self._pad_blocks[block][k]
 
     # ------------------------------------------------------------------ state
     def body_state(self, body: int) -> BodyState:
@@ -258,25 +281,30 @@ class World:
         pts = p.getContactPoints(self.arm, body, physicsClientId=self.client)
         return any(q[8] <= 0.0 for q in pts)
 
+    def position(self, body: int) -> tuple[float, float, float]:
+        """The body's base position (m, world)."""
+        return p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0]
+
     def tilt(self, body: int, reference: Pose) -> float:
         """Angle (rad) between the body's current z axis and its z axis in ``reference``."""
-        now = quat_to_matrix(np.array(self.body_state(body).pose.quat))
-        ref = quat_to_matrix(np.array(reference.quat))
-        return float(np.arccos(np.clip(now[:, 2] @ ref[:, 2], -1.0, 1.0)))
+        quat = p.getBasePositionAndOrientation(body, physicsClientId=self.client)[1]
+        now, ref = _z_axis(quat), _z_axis(reference.quat)
+        dot = now[0] * ref[0] + now[1] * ref[1] + now[2] * ref[2]
+        return math.acos(min(1.0, max(-1.0, dot)))
 
     def exploded(self) -> bool:
         """True when a state is not finite or a body left the scene (a physics blow-up)."""
+        c = self.client
         for b in [self.target, self.pad, *self.obstacles]:
-            pos, quat = p.getBasePositionAndOrientation(b, physicsClientId=self.client)
-            v = np.array([*pos, *quat])
-            if not np.all(np.isfinite(v)):
+            pos, quat = p.getBasePositionAndOrientation(b, physicsClientId=c)
+            if not all(math.isfinite(v) for v in (*pos, *quat)):
                 return True
             if max(abs(pos[0]), abs(pos[1])) > SCENE_LIMIT_XY or not (
                 SCENE_LIMIT_Z[0] < pos[2] < SCENE_LIMIT_Z[1]
             ):
                 return True
-        q, qd = self.arm_state()
-        return not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+        states = p.getJointStates(self.arm, self.arm_idx, physicsClientId=c)
+        return not all(math.isfinite(s[0]) and math.isfinite(s[1]) for s in states)
 
     def close(self) -> None:
         if self.client is not None:
@@ -288,3 +316,11 @@ class World:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _z_axis(quat) -> tuple[float, float, float]:
+    """The z axis (world) of the rotation of the xyzw quaternion ``quat`` (normalised)."""
+    x, y, z, w = quat
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return (2 * (x * z + y * w), 2 * (y * z - x * w), 1 - 2 * (x * x + y * y))
