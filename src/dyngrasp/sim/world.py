@@ -43,6 +43,11 @@ TIME_STEP = 1.0 / 240.0
 #: Physics steps of the pad's path evaluated at once (10 s).
 PAD_PATH_BLOCK = 2400
 SOLVER_ITERATIONS = 150
+#: The trial's solver stops iterating once its residual is below this (PyBullet's default
+#: is 1e-7, which a step with the pad's constraint and the arm's motors never reaches, so
+#: every step ran all 150 iterations). The floating-gripper worlds of the grasp database
+#: and the motion-aware data keep PyBullet's default.
+SOLVER_RESIDUAL_THRESHOLD = 1e-5
 FINGER_FRICTION = 1.2
 #: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
 #: ``setJointMotorControlArray``), with the trajectory's velocity fed forward.
@@ -85,7 +90,10 @@ class World:
         p.setTimeStep(TIME_STEP, physicsClientId=c)
         p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
         p.setPhysicsEngineParameter(
-            numSolverIterations=SOLVER_ITERATIONS, enableConeFriction=1, physicsClientId=c
+            numSolverIterations=SOLVER_ITERATIONS,
+            solverResidualThreshold=SOLVER_RESIDUAL_THRESHOLD,
+            enableConeFriction=1,
+            physicsClientId=c,
         )
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         self.floor = p.loadURDF("plane.urdf", physicsClientId=c)
@@ -169,8 +177,15 @@ class World:
         pose = list(pose)
         # Stand it on the floor whatever z the task gives: the model's bottom decides.
         pose[2] = -m.bottom_z + 1e-3
+        c = self.client
         with quiet_stdout():
-            return p.loadURDF(str(m.urdf_path), pose[:3], pose[3:], physicsClientId=self.client)
+            body = p.loadURDF(str(m.urdf_path), pose[:3], pose[3:], physicsClientId=c)
+        # An obstacle rests until something touches it: once at rest it sleeps (the solver
+        # skips it) and a contact wakes it.
+        p.changeDynamics(
+            body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING, physicsClientId=c
+        )
+        return body
 
     def _load_slab(self) -> int:
         centre, quat, size = slab_pose(self.task)
