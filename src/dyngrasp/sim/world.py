@@ -43,10 +43,11 @@ TIME_STEP = 1.0 / 240.0
 #: Physics steps of the pad's path evaluated at once (10 s).
 PAD_PATH_BLOCK = 2400
 SOLVER_ITERATIONS = 150
-#: The trial's solver stops iterating once its residual is below this (PyBullet's default
-#: is 1e-7, which a step with the pad's constraint and the arm's motors never reaches, so
-#: every step ran all 150 iterations). The floating-gripper worlds of the grasp database
-#: and the motion-aware data keep PyBullet's default.
+#: The trial's solver stops iterating once its residual is below this, else after
+#: ``SOLVER_ITERATIONS`` (PyBullet's default, 1e-7, is rarely reached with the pad's
+#: constraint and the arm's motors: the step measured 205 against 318 us at 1e-5 on 18
+#: trials). The floating-gripper worlds of the grasp database and the motion-aware data
+#: keep PyBullet's default.
 SOLVER_RESIDUAL_THRESHOLD = 1e-5
 FINGER_FRICTION = 1.2
 #: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
