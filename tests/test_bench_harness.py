@@ -43,6 +43,12 @@ def test_sweep_resumes_and_reports(tmp_path):
     assert s1["ran"] == 1 and s1["rows"] == 1
     s2 = run_sweep(grid, str(db), workers=1, quiet=True)
     assert s2["skipped"] == 1 and s2["ran"] == 1 and s2["rows"] == 2
+    # where the run trial's time went: every part, summing to its wall time
+    from dyngrasp.pipeline.trial import TIMING_PARTS
+
+    assert set(s2["parts_s"]) == set(TIMING_PARTS)
+    assert sum(s2["parts_s"].values()) == pytest.approx(s2["trial_wall_s"], abs=0.02)
+    assert 0 <= s2["outside_trials_s"] <= s2["wall_s"]
     assert sorted(_rows(db)) == sorted(s.tid for s in grid)
     table = report(str(db), str(tmp_path / "rep"))
     cell = table["ur5"]["simple"]["linear"]
