@@ -275,8 +275,7 @@ def _no_sweep(monkeypatch) -> dict:
 
     def fake(grid, db, **kw):
         got["grid"], got["kw"] = grid, kw
-        stats = {"ran": 0, "skipped": 0, "rows": 0, "trials_per_s": None, "sim_to_wall": None}
-        return {"total": len(grid), **stats}
+        return {**runner.SweepStats(total=len(grid), skipped=0).as_dict(), "rows": 0}
 
     monkeypatch.setattr(runner, "run_sweep", fake)
     return got
