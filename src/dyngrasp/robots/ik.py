@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from dyngrasp.geometry import invert_transform, matrix_to_quat, wrap_angle
-from dyngrasp.robots.kinematics import chain, fk, fk_jacobian
+from dyngrasp.robots.kinematics import chain, fk
 from dyngrasp.robots.spec import RobotSpec
 
 __all__ = ["nearest_equivalent", "solve_ik", "ur_ik", "ur_ik_candidates"]
@@ -212,37 +212,35 @@ def dls_ik(
     ``max_step`` rad in norm, joint limits enforced after every step. A problem stops when
     it is 100x inside the tolerance, when its error (in tolerances) has not fallen by 10%
     for ``stall_iters`` iterations, or after ``max_iters``. Returns ``q`` (M, S, dof) and ``ok``
-    (M, S): within ``pos_tol`` m and ``rot_tol`` rad.
+    (M, S): within ``pos_tol`` m and ``rot_tol`` rad. Compiled
+    (:func:`dyngrasp.robots.ik_compiled.solve_batch`), one problem at a time.
     """
+    from dyngrasp.robots.ik_compiled import solve_batch
+
     t = _targets(targets)
     seeds = np.asarray(seeds, dtype=float)
     seeds = seeds.reshape(-1, spec.dof) if seeds.ndim < 3 else seeds
     m, s = t.shape[0], seeds.shape[-2]
-    q = _limit(spec, np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof).copy())
-    tt = np.repeat(t, s, axis=0)
-    active = np.arange(q.shape[0])
-    best = np.full(q.shape[0], np.inf)
-    stalled = np.zeros(q.shape[0], dtype=int)
-    eye = damping**2 * np.eye(6)
-    for _ in range(max_iters):
-        qa = q[active]
-        pose, jac = fk_jacobian(spec, qa)
-        dp, dr = _pose_error(pose, tt[active])
-        err = np.linalg.norm(dp, axis=-1) / pos_tol + np.linalg.norm(dr, axis=-1) / rot_tol
-        improved = err < 0.9 * best[active]
-        best[active] = np.minimum(best[active], err)
-        stalled[active] = np.where(improved, 0, stalled[active] + 1)
-        keep = (err > 0.01) & (stalled[active] < stall_iters)
-        active, qa, jac = active[keep], qa[keep], jac[keep]
-        if active.size == 0:
-            break
-        e = np.concatenate([dp[keep], dr[keep]], axis=-1)
-        jt = np.swapaxes(jac, 1, 2)
-        dq = (jt @ np.linalg.solve(jac @ jt + eye, e[..., None]))[..., 0]
-        norm = np.linalg.norm(dq, axis=-1, keepdims=True)
-        dq *= np.minimum(1.0, max_step / np.maximum(norm, 1e-12))
-        q[active] = _limit(spec, qa + dq)
-    ok = _accurate(spec, q, tt, pos_tol, rot_tol)
+    q0 = np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof)
+    c = chain(spec)
+    q, ok = solve_batch(
+        np.ascontiguousarray(np.repeat(t, s, axis=0)),
+        np.ascontiguousarray(q0),
+        np.ascontiguousarray(c.moving_terms),
+        np.ascontiguousarray(c.index[c.moving]),
+        np.ascontiguousarray(c.prismatic[c.moving]),
+        np.ascontiguousarray(c.axes[c.moving], dtype=float),
+        np.ascontiguousarray(c.tail),
+        np.ascontiguousarray(spec.continuous),
+        np.ascontiguousarray(spec.lower),
+        np.ascontiguousarray(spec.upper),
+        float(pos_tol),
+        float(rot_tol),
+        int(max_iters),
+        float(damping),
+        float(max_step),
+        int(stall_iters),
+    )
     return q.reshape(m, s, spec.dof), ok.reshape(m, s)
 
 
