@@ -419,3 +419,21 @@ def test_robot_from_urdf_reads_limits_and_rejects_bad_joints(tmp_path):
         robot_from_urdf(panda_urdf_path(), ["nope"], [], "panda_hand", 0.05)
     with pytest.raises(DyngraspError, match="not found"):
         robot_from_urdf(tmp_path / "missing.urdf", [], [], "tcp", 0.05)
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 1e-9, 30.0, 150.0, 179.0, 180.0])
+def test_compiled_ik_rotation_vector_matches_scipy(angle_deg):
+    from scipy.spatial.transform import Rotation
+
+    from dyngrasp.robots.ik_compiled import _rotation_vector
+
+    rng = np.random.default_rng(int(angle_deg * 10))
+    for _ in range(5):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        rv = np.radians(angle_deg) * axis
+        got = _rotation_vector(Rotation.from_rotvec(rv).as_matrix())
+        if angle_deg == 180.0:  # axis and its opposite are the same rotation
+            assert min(np.abs(got - rv).max(), np.abs(got + rv).max()) < 1e-9
+        else:
+            np.testing.assert_allclose(got, rv, atol=1e-9)
