@@ -49,9 +49,6 @@ class GraspRanker(ABC):
     ) -> np.ndarray:
         """Indices (int, at most ``size``) into ``grasps`` at object pose ``pose``."""
 
-    def __call__(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
-        return self.rank(grasps, pose, velocity, rng, size)
-
 
 class ScoredRanker(GraspRanker):
     """A ranking by a score per grasp, highest first (ties in database order)."""

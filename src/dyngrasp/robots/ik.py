@@ -187,12 +187,6 @@ def _distinct(spec: RobotSpec, q: np.ndarray, tol: float = 1e-4) -> np.ndarray:
     return q[~np.triu(close, k=1).any(axis=0)]
 
 
-def _limit(spec: RobotSpec, q: np.ndarray) -> np.ndarray:
-    """Clip limited joints; keep continuous joints in their [-2 pi, 2 pi] planning range."""
-    wrapped = np.where(np.abs(q) > TWO_PI, wrap_angle(q), q)
-    return np.where(spec.continuous, wrapped, np.clip(q, spec.lower, spec.upper))
-
-
 def dls_ik(
     spec: RobotSpec,
     targets,
