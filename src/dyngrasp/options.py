@@ -9,8 +9,10 @@ Two kinds of option (``stage``):
 
 * ``"trial"``: how a trial runs (the predictor, the clock, the pose sensor, ...): fields
   of :class:`TrialOptions`;
-* ``"task"``: how a sweep's tasks are sampled (``speed_scale``): the task lines carry the
-  result, so a trial never reads it.
+* ``"task"``: how a sweep's tasks are sampled (``speed_scale``, ``task_layout``): the task
+  lines carry the result, so a trial never reads them;
+* ``"preset"``: ``protocol``, which names a preset of the others (:data:`PROTOCOLS`) and
+  is recorded with the results; a trial reads the values it stands for.
 
 A *protocol* is a named set of option values; :func:`check_values` validates one, and
 :func:`departures` says where a result row's options leave the defaults.
@@ -27,6 +29,23 @@ from typing import Any
 from dyngrasp.errors import DyngraspError
 from dyngrasp.objects.registry import MODEL_KINDS
 from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
+from dyngrasp.pipeline.config import (
+    CANGRASP_MODES,
+    FINAL_APPROACHES,
+    PICK_COSTS,
+    RANK_CHARGES,
+    ControllerConfig,
+)
+
+#: Task layouts (the ``task_layout`` option): "all-around", the paper's text; "original",
+#: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
+TASK_LAYOUTS = ("all-around", "original")
+
+
+def _kf_tunings() -> Sequence[str]:
+    from dyngrasp.prediction.factory import KF_TUNINGS
+
+    return KF_TUNINGS
 
 
 def _predictor_names() -> Sequence[str]:
@@ -52,6 +71,8 @@ class Option:
     as the object models). ``always_in_id``: recorded in every sweep row and its trial id
     even at its default (the options every stored row has); any other option enters
     the id only off its default, so adding an option keeps every stored id.
+    ``controller``: the option is the :class:`~dyngrasp.pipeline.config.ControllerConfig`
+    field of the same name (whose default it takes).
     """
 
     name: str
@@ -68,6 +89,7 @@ class Option:
     stage: str = "trial"
     protocol: bool = True
     always_in_id: bool = False
+    controller: bool = False
 
     @property
     def cli_flag(self) -> str:
@@ -203,7 +225,95 @@ OPTIONS: tuple[Option, ...] = (
         stage="task",
         **_POSITIVE,
     ),
+    Option(
+        "task_layout",
+        str,
+        TASK_LAYOUTS[0],
+        "where paths are placed: theta all around the base (the paper's text), or as the "
+        "original code's task files (UR5 linear paths on the hand's side of the base, Mico "
+        "within +-60 deg)",
+        choices=TASK_LAYOUTS,
+        stage="task",
+    ),
+    Option(
+        "arm_limits",
+        str,
+        "rated",
+        "joint velocity and acceleration limits the arm moves at: the robot's rated ones, "
+        "or as the original system executed (UR5 0.1 x rated, Mico 0.35 rad/s; 1 rad/s^2)",
+        choices=("rated", "original"),
+    ),
+    Option(
+        "cangrasp",
+        str,
+        ControllerConfig.cangrasp,
+        "CANGRASP: end effector within 1.1 b and 20 deg of the planned grasp (the paper); "
+        "that or every joint near the planned pre-grasp IK (the original code); or within "
+        "1.1 b of the pre-grasp",
+        choices=CANGRASP_MODES,
+        controller=True,
+    ),
+    Option(
+        "rank_charge",
+        str,
+        ControllerConfig.rank_charge,
+        "which rankings the budget clock charges 0.135 s: those that score grasps, or every "
+        "one, the random draw included (the original)",
+        choices=RANK_CHARGES,
+        controller=True,
+    ),
+    Option(
+        "pick_cost",
+        str,
+        ControllerConfig.pick_cost,
+        "PICKGRASP's joint-space cost from the arm: to the pre-grasp IK, or to the "
+        "pre-grasp plus to the grasp IK (the original)",
+        choices=PICK_COSTS,
+        controller=True,
+    ),
+    Option(
+        "final_approach",
+        str,
+        ControllerConfig.final_approach,
+        "the final approach: a Cartesian path in the object's predicted frame that follows "
+        "it while closing, or the original's joint-linear move to the grasp predicted 1 s "
+        "ahead",
+        choices=FINAL_APPROACHES,
+        controller=True,
+    ),
+    Option(
+        "kf_tuning",
+        str,
+        "tuned",
+        "the Kalman filter's noise settings: tuned on conveyor tracks, or the original's",
+        choices=_kf_tunings,
+    ),
+    Option(
+        "protocol",
+        str,
+        "dyngrasp",
+        "a named preset of the options above (PROTOCOLS): dyngrasp, or paper (the "
+        "original's execution); options given with it override the preset",
+        choices=lambda: tuple(PROTOCOLS),
+        stage="preset",
+    ),
 )
+
+PROTOCOLS: dict[str, dict[str, Any]] = {
+    "dyngrasp": {},
+    "paper": {
+        "task_layout": "original",
+        "arm_limits": "original",
+        "cangrasp": "grasp-or-joints",
+        "rank_charge": "every",
+        "pick_cost": "both",
+        "final_approach": "joint-linear",
+        "kf_tuning": "original",
+    },
+}
+"""Each protocol's option values off the defaults (``protocol`` itself excepted):
+``dyngrasp`` is the defaults; ``paper`` executes as the original system did where the
+paper is silent (``REFERENCE.md``, "How the original executed motions")."""
 
 _BY_NAME = {o.name: o for o in OPTIONS}
 
@@ -250,14 +360,43 @@ def trial_values(values: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in values.items() if option(k).stage == "trial"}
 
 
+def preset(protocol: str) -> dict[str, Any]:
+    """Every option's value under ``protocol`` (a :data:`PROTOCOLS` name)."""
+    problem = option("protocol").problem(protocol)
+    if problem is not None:
+        raise DyngraspError(f"trial option protocol: {problem}")
+    return {**defaults(), **PROTOCOLS[protocol], "protocol": protocol}
+
+
+def with_protocol(values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` over the preset of their ``protocol`` (default ``dyngrasp``): what a
+    command line's options mean, every option given."""
+    name = values.get("protocol", option("protocol").default)
+    return {**preset(name), **check_values(values)}
+
+
 def departures(values: Mapping[str, Any] | None) -> set[str]:
     """The protocol options whose value in ``values`` (absent: the default) is off the
-    default; options unknown to this version count as departures."""
+    preset of their ``protocol`` (absent: ``dyngrasp``); options unknown to this version
+    count as departures."""
     values = dict(values or {})
     out = {k for k in values if k not in _BY_NAME}
+    name = values.get("protocol", option("protocol").default)
+    if name not in PROTOCOLS:
+        return out | {"protocol"}
+    base = preset(name)
     return out | {
-        o.name for o in OPTIONS if o.protocol and values.get(o.name, o.default) != o.default
+        o.name for o in OPTIONS if o.protocol and values.get(o.name, o.default) != base[o.name]
     }
+
+
+def protocol_of(values: Mapping[str, Any] | None) -> str | None:
+    """The protocol a result row's options (``values``) ran, or None where they depart
+    from its preset (a factor study, not a protocol's table)."""
+    values = dict(values or {})
+    if departures(values):
+        return None
+    return values.get("protocol", option("protocol").default)
 
 
 def _perception(self):
@@ -271,6 +410,11 @@ def _perception(self):
         latency_s=self.pose_latency_ms / 1e3,
         dropout=self.pose_dropout,
     )
+
+
+def _controller(self) -> dict[str, Any]:
+    """The :class:`~dyngrasp.pipeline.config.ControllerConfig` fields these options set."""
+    return {o.name: getattr(self, o.name) for o in OPTIONS if o.controller}
 
 
 def _post_init(self) -> None:
@@ -298,6 +442,7 @@ TrialOptions = make_dataclass(
         "__module__": __name__,
         "__post_init__": _post_init,
         "perception": _perception,
+        "controller": _controller,
         "options": _options,
     },
 )

@@ -54,18 +54,21 @@ def build_grid(
 
     ``options`` are trial options by name (absent ones at their defaults); each spec keeps
     :func:`dyngrasp.options.id_options` of them. The ``"task"``-stage ``speed_scale``
-    multiplies the sampled tasks' conveyor speeds (the task lines record the speeds, so
-    the trial ids differ from the unscaled ones); a task file's tasks are run as they are.
+    multiplies the sampled tasks' conveyor speeds and ``task_layout`` places their paths
+    (the task lines record both, so the trial ids differ from the defaults'); a task
+    file's tasks are run as they are.
     """
     recorded = id_options(options or {})
-    speed_scale = complete(options or {})["speed_scale"]
+    values = complete(options or {})
     if task_file:
         tasks: list[tuple[int, Task]] = list(enumerate(read_tasks(task_file)))
     else:
         tasks = []
         for r in robots:
             for s in scenarios:
-                sampled = sample_tasks(r, s, objects, trials, BENCH_SEED, speed_scale)
+                sampled = sample_tasks(
+                    r, s, objects, trials, BENCH_SEED, values["speed_scale"], values["task_layout"]
+                )
                 tasks += [(i // len(objects), t) for i, t in enumerate(sampled)]
     grid = []
     for index, task in tasks:

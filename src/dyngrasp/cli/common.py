@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.options import METHOD, OPTIONS, Option
+from dyngrasp.options import METHOD, OPTIONS, Option, with_protocol
 
 #: The largest task index, task count or trial count a command accepts.
 MAX_COUNT = 1_000_000
@@ -119,14 +119,15 @@ def nonnegative_float(s: str) -> float:
 
 
 # ---------------------------------------------------------------------------- trial options
-def add_option(p: argparse.ArgumentParser, o: Option) -> None:
+def add_option(p: argparse.ArgumentParser, o: Option, default: Any = None) -> None:
     """The flag of option ``o``: its flag, parser (:meth:`Option.parse`, whose
-    ArgumentTypeError argparse reports as one line naming the flag), default and help."""
+    ArgumentTypeError argparse reports as one line naming the flag) and help; absent, it
+    is ``default`` (None: not given, so the protocol's preset decides)."""
     p.add_argument(
         o.cli_flag,
         dest=o.name,
         type=o.parse,
-        default=o.default,
+        default=default,
         metavar=o.cli_flag.removeprefix("--").upper().replace("-", "_"),
         help=o.describe(),
     )
@@ -136,14 +137,16 @@ def add_trial_options(p: argparse.ArgumentParser, method: bool = True) -> None:
     """``--method`` (:data:`~dyngrasp.options.METHOD`, unless ``method`` is False) and the
     flag of every option of :data:`~dyngrasp.options.OPTIONS`."""
     if method:
-        add_option(p, METHOD)
+        add_option(p, METHOD, default=METHOD.default)
     for o in OPTIONS:
         add_option(p, o)
 
 
 def option_values(a: argparse.Namespace) -> dict[str, Any]:
-    """Every trial option's value (by name) from the parsed flags."""
-    return {o.name: getattr(a, o.name) for o in OPTIONS}
+    """Every trial option's value (by name): the flags given, over the preset of
+    ``--protocol`` (:func:`~dyngrasp.options.with_protocol`)."""
+    given = {o.name: getattr(a, o.name) for o in OPTIONS if getattr(a, o.name, None) is not None}
+    return with_protocol(given)
 
 
 # ---------------------------------------------------------------------------- names

@@ -9,6 +9,7 @@ from dyngrasp.cli.common import (
     check_writable,
     count,
     objects_arg,
+    option_values,
     print_result,
     seed,
 )
@@ -24,7 +25,10 @@ def cmd_tasks(a) -> None:
     check_writable(a.out)
     if a.plot:
         check_writable(a.plot)
-    tasks = sample_tasks(a.robot, a.scenario, objs, a.n, a.seed, speed_scale=a.speed_scale)
+    values = option_values(a)
+    tasks = sample_tasks(
+        a.robot, a.scenario, objs, a.n, a.seed, values["speed_scale"], values["task_layout"]
+    )
     write_tasks(a.out, tasks)
     if a.plot:
         plot_tasks(tasks, a.plot)
@@ -45,7 +49,8 @@ def register(sub, robots: str) -> None:
         "--n", type=count, required=True, help=f"tasks per object (at most {MAX_COUNT:,})"
     )
     t.add_argument("--seed", type=seed, default=0, help="the sampling seed; default 0")
-    add_option(t, option("speed_scale"))
+    for name in ("speed_scale", "task_layout", "protocol"):
+        add_option(t, option(name))
     t.add_argument("--out", required=True, help="the task file to write")
     t.add_argument("--plot", help="also draw the paths from above into this PNG")
     add_json(t)

@@ -28,7 +28,7 @@ from dyngrasp.errors import DyngraspError
 def task_from_args(a):
     """The task the flags name: line ``--task-index`` of ``--task-file``, or else the
     sampled task ``--task-index`` of ``--robot``, ``--scenario``, ``--object`` with
-    ``--seed`` and ``--speed-scale``."""
+    ``--seed``, ``--speed-scale`` and ``--task-layout`` (or their ``--protocol``'s)."""
     from dyngrasp.motions import read_tasks, sample_task
 
     if getattr(a, "task_file", None):
@@ -38,7 +38,16 @@ def task_from_args(a):
                 f"--task-index {a.task_index} out of range: {a.task_file} has {len(tasks)} tasks"
             )
         return tasks[a.task_index]
-    return sample_task(a.robot, a.scenario, a.object, a.task_index, a.seed, a.speed_scale)
+    values = option_values(a)
+    return sample_task(
+        a.robot,
+        a.scenario,
+        a.object,
+        a.task_index,
+        a.seed,
+        values["speed_scale"],
+        values["task_layout"],
+    )
 
 
 def trial_options(a, video: str | None):
@@ -54,8 +63,11 @@ def cmd_run(a) -> None:
 
     if a.video:
         check_writable(a.video)
+    from dyngrasp.options import id_options
+
     task = task_from_args(a)
     result = run_trial(task, trial_options(a, a.video)).to_dict()
+    result["options"] = id_options(option_values(a))
     print_result(result, a.json, json.dumps(result, indent=2))
 
 
@@ -76,6 +88,7 @@ def cmd_demo(a) -> None:
 
         mp4_to_gif(video, a.gif)
     summary = {
+        "protocol": option_values(a)["protocol"],
         "success": result.success,
         "failure_reason": result.failure_reason,
         "grasp_time_s": result.grasp_time_s,

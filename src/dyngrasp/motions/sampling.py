@@ -7,7 +7,9 @@ SHA-256 of the names: it does not depend on ``n``, on the other objects in the l
 trial's physics and planner randomness) is drawn from a second child of the same
 sequence.
 
-Draws: ``theta_deg`` uniform in [0, 360); ``distance_m`` uniform in the robot's range;
+Draws: ``theta_deg`` uniform in [0, 360) (the ``"original"`` layout: in the range of the
+original code's task files, one draw either way); ``distance_m`` uniform in the robot's
+range;
 ``direction`` +1 or -1 with equal odds; ``object_yaw_rad`` uniform in [0, 2 pi);
 zmotion: ``z_start_m``, ``z_end_m`` uniform in [0.01, 0.4]; obstacles: placed by
 :func:`dyngrasp.motions.layout.place_obstacles`; slab: (theta, r) redrawn until the slab
@@ -27,6 +29,7 @@ from dyngrasp.motions.layout import place_obstacles, slab_clear_of_home
 from dyngrasp.motions.scenarios import Z_MOTION_RANGE_M, get_scenario
 from dyngrasp.motions.task import FLOOR_PAD_Z_M, Task, robot_names
 from dyngrasp.objects import get_object
+from dyngrasp.options import TASK_LAYOUTS
 
 
 def _name_hash(*names: str) -> int:
@@ -71,8 +74,10 @@ def sample_task(
     index: int,
     seed: int,
     speed_scale: float = 1.0,
+    layout: str = TASK_LAYOUTS[0],
 ) -> Task:
-    """Task number ``index`` (>= 0) of ``scenario`` for ``robot`` and target ``object``."""
+    """Task number ``index`` (>= 0) of ``scenario`` for ``robot`` and target ``object``,
+    placed as ``layout`` says (:data:`~dyngrasp.motions.scenarios.TASK_LAYOUTS`)."""
     if robot not in robot_names():
         raise DyngraspError(f"unknown robot {robot!r}: choose one of {', '.join(robot_names())}")
     spec = get_scenario(scenario)
@@ -80,13 +85,14 @@ def sample_task(
     index = _check_int("task index", index, 0)
     seed = _check_int("seed", seed, 0)
     speed = spec.speed_mps(robot, speed_scale)
-    r_lo, r_hi = spec.distance_range_m(robot)
+    r_lo, r_hi = spec.distance_range_m(robot, layout)
+    th_lo, th_hi = spec.theta_range_deg(robot, layout)
 
     sequence = np.random.SeedSequence([seed, _name_hash(robot, scenario, object), index])
     draw_seq, seed_seq = sequence.spawn(2)
     rng = np.random.default_rng(draw_seq)
     for _ in range(MAX_LAYOUT_DRAWS):
-        theta_deg = float(rng.uniform(0.0, 360.0)) % 360.0
+        theta_deg = float(rng.uniform(th_lo, th_hi)) % 360.0
         distance = float(rng.uniform(r_lo, r_hi))
         if not spec.slab or slab_clear_of_home(
             _slab_probe(robot, scenario, object, theta_deg, distance)
@@ -128,10 +134,12 @@ def sample_tasks(
     n: int,
     seed: int,
     speed_scale: float = 1.0,
+    layout: str = TASK_LAYOUTS[0],
 ) -> list[Task]:
     """``n`` tasks per object, ordered index-major: task 0 of every object (in the order
     of ``objects``), then task 1, and so on. The result for a smaller ``n`` is a prefix
-    of the result for a larger one. ``speed_scale`` (> 0) multiplies every speed."""
+    of the result for a larger one. ``speed_scale`` (> 0) multiplies every speed;
+    ``layout`` places the paths (:func:`sample_task`)."""
     if isinstance(objects, str):
         objects = [objects]
     objects = list(objects)
@@ -141,5 +149,7 @@ def sample_tasks(
         get_object(name)
     n = _check_int("number of tasks n", n, 0)
     return [
-        sample_task(robot, scenario, obj, k, seed, speed_scale) for k in range(n) for obj in objects
+        sample_task(robot, scenario, obj, k, seed, speed_scale, layout)
+        for k in range(n)
+        for obj in objects
     ]

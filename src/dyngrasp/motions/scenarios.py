@@ -24,6 +24,7 @@ import numbers
 from dataclasses import dataclass
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.options import TASK_LAYOUTS
 
 #: Path families (see :class:`dyngrasp.motions.paths.ConveyorMotion`).
 PATH_CHORD = "chord"
@@ -41,6 +42,22 @@ VARYSPEED_GAIN_MPS = 0.02
 DISTANCE_RANGE_M: dict[str, tuple[float, float]] = {
     "mico": (0.15, 0.4),
     "ur5": (0.3, 0.7),
+}
+
+#: The theta ranges (degrees, our base frame) of the original code's task files, per
+#: robot and scenario (REFERENCE.md). The UR5's files measure theta in the UR DH base
+#: frame turned by pi about z, so their [-90, 90] is our [90, 270], the side where the hand
+#: starts at home; their z motion file spans +-60 degrees; the circular file all around.
+#: The Mico's files span +-60 degrees (the hand at home is at -43 degrees) but for its
+#: circular file.
+ORIGINAL_THETA_DEG: dict[str, dict[str, tuple[float, float]]] = {
+    "ur5": {"zmotion": (120.0, 240.0), "circular": (0.0, 360.0), "*": (90.0, 270.0)},
+    "mico": {"circular": (0.0, 360.0), "*": (-60.0, 60.0)},
+}
+#: Distance ranges (m) of the original's task files where they leave the paper's: the
+#: Mico's circular file has radii 0.30-0.50 m (the paper's text: 0.15-0.4 m).
+ORIGINAL_DISTANCE_M: dict[str, dict[str, tuple[float, float]]] = {
+    "mico": {"circular": (0.30, 0.50)},
 }
 
 #: Robots without parameters of their own and the robot whose parameters they use.
@@ -98,14 +115,38 @@ class Scenario:
             raise DyngraspError(f"speed scale must be > 0, got {speed_scale!r}")
         return dict(self.speeds_mps)[parameter_robot(robot)] * float(speed_scale)
 
-    def distance_range_m(self, robot: str) -> tuple[float, float]:
-        """The range (m) of the distance r from the base for ``robot``."""
-        return DISTANCE_RANGE_M[parameter_robot(robot)]
+    def distance_range_m(self, robot: str, layout: str = TASK_LAYOUTS[0]) -> tuple[float, float]:
+        """The range (m) of the distance r from the base for ``robot`` in ``layout``."""
+        name = parameter_robot(robot)
+        if _layout(layout) == "original":
+            found = ORIGINAL_DISTANCE_M.get(name, {}).get(self.name)
+            if found is not None:
+                return found
+        return DISTANCE_RANGE_M[name]
+
+    def theta_range_deg(self, robot: str, layout: str = TASK_LAYOUTS[0]) -> tuple[float, float]:
+        """The range (degrees, counter-clockwise from the base x axis) theta is drawn
+        from uniformly for ``robot`` in ``layout``."""
+        if _layout(layout) == "all-around":
+            return (0.0, 360.0)
+        by_scenario = ORIGINAL_THETA_DEG[parameter_robot(robot)]
+        return by_scenario.get(self.name, by_scenario["*"])
 
     @property
     def length_m(self) -> float:
         """Path length l (m)."""
         return LENGTH_M
+
+
+def _layout(layout: str) -> str:
+    """``layout`` checked: "all-around" (theta in [0, 360) degrees, r in
+    :data:`DISTANCE_RANGE_M`, the paper's text) or "original" (:data:`ORIGINAL_THETA_DEG`,
+    :data:`ORIGINAL_DISTANCE_M`)."""
+    if layout not in TASK_LAYOUTS:
+        raise DyngraspError(
+            f"unknown task layout {layout!r}: choose one of {', '.join(TASK_LAYOUTS)}"
+        )
+    return layout
 
 
 def _speeds(mico: float, ur5: float) -> tuple[tuple[str, float], ...]:

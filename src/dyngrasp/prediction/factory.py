@@ -12,7 +12,7 @@ from dyngrasp.prediction.baselines import (
     LastPosePredictor,
     OraclePredictor,
 )
-from dyngrasp.prediction.kalman import KalmanPredictor
+from dyngrasp.prediction.kalman import KalmanPredictor, OriginalKalmanPredictor
 from dyngrasp.prediction.lstm import LSTMPredictor
 
 __all__ = [
@@ -86,15 +86,30 @@ def make_predictor(name: str, **kw: Any) -> Predictor:
 EXACT_POSE_SIGMA_M = 0.0005
 
 
+#: Settings of ``'kf'`` (:func:`predictor_for_sensor`'s ``kf_tuning``).
+KF_TUNINGS = ("tuned", "original")
+
+
 def predictor_for_sensor(
-    name: str, noise_m: float, truth: Callable[[float], Any] | None = None
+    name: str,
+    noise_m: float,
+    truth: Callable[[float], Any] | None = None,
+    kf_tuning: str = KF_TUNINGS[0],
 ) -> Predictor:
     """Predictor ``name`` for a pose sensor whose position noise is ``noise_m`` (m, std
     per axis): the filters are told the sensor's noise, never the true trajectory; only
-    ``'oracle'`` (diagnosis) reads ``truth`` (time s -> true Pose)."""
+    ``'oracle'`` (diagnosis) reads ``truth`` (time s -> true Pose). ``kf_tuning``:
+    ``'kf'`` is the filter tuned on conveyor tracks ("tuned") or the original code's
+    (:class:`~dyngrasp.prediction.kalman.OriginalKalmanPredictor`, "original")."""
+    if kf_tuning not in KF_TUNINGS:
+        raise DyngraspError(
+            f"unknown Kalman filter tuning {kf_tuning!r}: choose one of {', '.join(KF_TUNINGS)}"
+        )
     key = str(name).strip().lower()
     if key == "oracle":
         return make_predictor(key, fn=truth)
+    if key == "kf" and kf_tuning == "original":
+        return OriginalKalmanPredictor()
     if key in ("kf", "kf-cv", "kf-ca"):
         return make_predictor(key, sigma=max(EXACT_POSE_SIGMA_M, noise_m))
     if key == "lstm":

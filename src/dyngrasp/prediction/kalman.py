@@ -66,7 +66,7 @@ import numpy as np
 from dyngrasp.errors import DyngraspError
 from dyngrasp.prediction.base import Predictor
 
-__all__ = ["DEFAULTS", "KalmanPredictor", "process_noise", "transition"]
+__all__ = ["DEFAULTS", "KalmanPredictor", "OriginalKalmanPredictor", "process_noise", "transition"]
 
 DEFAULTS: dict[str, dict[str, float]] = {
     "cv": {"q": 1e-5, "sigma": 0.005, "accel_std0": 0.003},
@@ -230,3 +230,54 @@ class KalmanPredictor(Predictor):
             f"KalmanPredictor(model={self.model!r}, q={self.q.tolist()}, "
             f"sigma={self.sigma.tolist()}, accel_std0={self.accel_std0})"
         )
+
+
+#: The original code's filter (``REFERENCE.md``): measurement covariance R = 0.5 I (m^2),
+#: a process covariance of 0.05 in every entry of its position-velocity block (cross-axis
+#: terms included) and 0 for the accelerations, added once per update, and P0 = I.
+ORIGINAL_R = 0.5
+ORIGINAL_Q = 0.05
+
+
+class OriginalKalmanPredictor(Predictor):
+    """The original code's constant-acceleration Kalman filter, as it ran.
+
+    One 9-D state ``[p(3), v(3), a(3)]`` (m, m/s, m/s^2, robot base frame) with full 9 x 9
+    matrices: the first observation sets the position, velocity and acceleration zero,
+    P = I; each later one predicts over its interval with the constant-acceleration
+    transition, adds the fixed Q (:data:`ORIGINAL_Q` on the whole position-velocity block,
+    whatever the interval), and updates with R = :data:`ORIGINAL_R` I. The large R against
+    Q makes its velocity estimate lag. It predicts from the first observation on, as the
+    original did (a static object at first). Orientation as every predictor here (yaw-rate
+    extrapolation; the original returned the last observed orientation).
+    """
+
+    min_observations = 1
+
+    def _reset_position(self) -> None:
+        self._x = np.zeros(9)
+        self._p = np.eye(9)
+        self._t_prev: float | None = None
+
+    def _update_position(self, t: float, z: np.ndarray) -> None:
+        if self._t_prev is None:
+            self._x = np.concatenate([z, np.zeros(6)])
+            self._p = np.eye(9)
+        else:
+            f = np.kron(transition(3, t - self._t_prev), np.eye(3))
+            q = np.zeros((9, 9))
+            q[:6, :6] = ORIGINAL_Q
+            self._x = f @ self._x
+            self._p = f @ self._p @ f.T + q
+            s = self._p[:3, :3] + ORIGINAL_R * np.eye(3)
+            gain = np.linalg.solve(s, self._p[:3, :]).T
+            self._x = self._x + gain @ (z - self._x[:3])
+            self._p = self._p - gain @ self._p[:3, :]
+        self._t_prev = t
+
+    def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
+        h = horizons[:, None]
+        return self._x[None, :3] + self._x[None, 3:6] * h + 0.5 * self._x[None, 6:] * h * h
+
+    def _velocity(self) -> np.ndarray:
+        return self._x[3:6]

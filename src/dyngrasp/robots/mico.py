@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.robots.spec import RobotSpec
+from dyngrasp.robots.spec import OriginalExecution, RobotSpec
 from dyngrasp.robots.urdf import (
     TwoFingerGripper,
     box,
@@ -74,6 +74,14 @@ LOWER = np.array([-2 * PI, np.deg2rad(50), np.deg2rad(35), -2 * PI, -2 * PI, -2 
 UPPER = np.array([2 * PI, np.deg2rad(310), np.deg2rad(325), 2 * PI, 2 * PI, 2 * PI])
 MAX_VELOCITY = np.deg2rad([36.0, 36.0, 36.0, 48.0, 48.0, 48.0])
 MAX_ACCELERATION = np.array([2.5, 2.5, 2.5, 3.5, 3.5, 3.5])
+#: How the original system moved the Mico: MoveIt's limit of 0.35 rad/s on every joint
+#: (kinova-ros m1n6s200), scaling 1, about 1 rad/s^2; its CANGRASP's joint test took
+#: every joint within 0.03 rad of the planned pre-grasp IK (REFERENCE.md).
+ORIGINAL = OriginalExecution(
+    max_velocity=np.full(6, 0.35),
+    max_acceleration=np.full(6, 1.0),
+    cangrasp_joint_tol_rad=0.03,
+)
 MAX_EFFORT = np.array([30.5, 30.5, 30.5, 6.8, 6.8, 6.8])
 MASSES = (0.468, 0.748, 0.860, 0.606, 0.426, 0.426, 0.08)
 HOME = np.array([4.80469, 2.92482, 1.002, 4.20319, 1.4458, 1.3233])
@@ -160,4 +168,5 @@ def mico_spec() -> RobotSpec:
         gripper_force_n=GRIPPER_FORCE_N,
         continuous=CONTINUOUS.copy(),
         finger_speed_mps=GRIPPER.speed,
+        original=ORIGINAL,
     )

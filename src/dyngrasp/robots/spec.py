@@ -16,14 +16,28 @@ joints: each finger's inner pad face distance from the TCP's x-z plane).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from dyngrasp.errors import DyngraspError
+
 #: Time (s) a grasp's close is given beyond the fingers' travel at their speed, for the
 #: grip to settle (the controller and the motion-aware data collection both use it).
 CLOSE_EXTRA_S = 0.1
+
+
+@dataclass(frozen=True, eq=False)
+class OriginalExecution:
+    """How the original system (ROS + MoveIt, ``REFERENCE.md``) executed this arm's
+    motions: the joint velocity (rad/s) and acceleration (rad/s^2) its trajectories were
+    timed with, and the joint tolerance (rad) of its CANGRASP's joint-space test (every
+    arm joint this close to the planned pre-grasp IK)."""
+
+    max_velocity: np.ndarray
+    max_acceleration: np.ndarray
+    cangrasp_joint_tol_rad: float
 
 
 @dataclass(eq=False)
@@ -65,6 +79,8 @@ class RobotSpec:
     ur_dh: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     approach_axis: tuple[float, float, float] = field(default=(0.0, 0.0, 1.0))
     closing_axis: tuple[float, float, float] = field(default=(0.0, 1.0, 0.0))
+    #: How the original system executed this arm (None: it never ran this arm).
+    original: OriginalExecution | None = None
 
     def __post_init__(self) -> None:
         self.urdf_path = Path(self.urdf_path)
@@ -77,6 +93,24 @@ class RobotSpec:
         self.continuous = np.asarray(self.continuous, dtype=bool).reshape(n)
         self.gripper_open = np.asarray(self.gripper_open, dtype=float).reshape(-1)
         self.gripper_closed = np.asarray(self.gripper_closed, dtype=float).reshape(-1)
+
+    def moving_at(self, limits: str) -> RobotSpec:
+        """This arm with the joint limits it moves at: ``"rated"`` (its own) or
+        ``"original"`` (as the original system executed it, :attr:`original`)."""
+        if limits == "rated":
+            return self
+        if limits != "original":
+            raise DyngraspError(f"unknown arm limits {limits!r}: choose rated or original")
+        if self.original is None:
+            raise DyngraspError(
+                f"{self.name} has no original execution limits (the original ran the UR5 "
+                "and the Mico only): use --arm-limits rated"
+            )
+        return replace(
+            self,
+            max_velocity=np.asarray(self.original.max_velocity, float),
+            max_acceleration=np.asarray(self.original.max_acceleration, float),
+        )
 
     @property
     def dof(self) -> int:

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dyngrasp.robots.spec import RobotSpec
+from dyngrasp.robots.spec import OriginalExecution, RobotSpec
 from dyngrasp.robots.urdf import (
     TwoFingerGripper,
     box,
@@ -79,6 +79,15 @@ LOWER = np.array([-2 * np.pi, -2 * np.pi, -np.pi, -2 * np.pi, -2 * np.pi, -2 * n
 UPPER = -LOWER
 MAX_VELOCITY = np.array([3.15, 3.15, 3.15, 3.2, 3.2, 3.2])
 MAX_ACCELERATION = np.array([8.0, 8.0, 8.0, 12.0, 12.0, 12.0])
+#: How the original system moved the UR5: MoveIt retimed every replan with velocity and
+#: acceleration scaling 0.1 (0.315-0.32 rad/s), its joint limits gave no acceleration, so
+#: the time parameterisation's default of about 1 rad/s^2 applied; its CANGRASP's joint
+#: test took every joint within 0.1 rad of the planned pre-grasp IK (REFERENCE.md).
+ORIGINAL = OriginalExecution(
+    max_velocity=0.1 * MAX_VELOCITY,
+    max_acceleration=np.full(6, 1.0),
+    cangrasp_joint_tol_rad=0.1,
+)
 MAX_EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 HOME = np.array([0.0, -1.15, 0.9, -0.66, 0.0, 0.0])
 
@@ -171,4 +180,5 @@ def ur5_spec() -> RobotSpec:
         continuous=np.zeros(6, dtype=bool),
         finger_speed_mps=GRIPPER.speed,
         ur_dh=(DH_D.copy(), DH_A.copy(), DH_ALPHA.copy()),
+        original=ORIGINAL,
     )

@@ -1,0 +1,174 @@
+"""The two protocols: presets in the one options source, and each place the ``paper``
+preset executes as the original system did (arm limits, task layout, Kalman filter)."""
+
+import numpy as np
+import pytest
+
+from dyngrasp.errors import DyngraspError
+from dyngrasp.geometry import Pose
+from dyngrasp.motions import get_scenario, sample_tasks
+from dyngrasp.motions.scenarios import DISTANCE_RANGE_M, ORIGINAL_THETA_DEG
+from dyngrasp.options import (
+    OPTIONS,
+    PROTOCOLS,
+    TrialOptions,
+    defaults,
+    departures,
+    id_options,
+    preset,
+    protocol_of,
+    trial_values,
+    with_protocol,
+)
+from dyngrasp.pipeline.config import ControllerConfig, check_overrides
+from dyngrasp.prediction.factory import predictor_for_sensor
+from dyngrasp.prediction.kalman import OriginalKalmanPredictor
+from dyngrasp.robots import get_robot
+
+OBJECTS = ["cube", "mustard_bottle", "sugar_box"]
+
+
+# ---------------------------------------------------------------------- presets
+def test_the_dyngrasp_protocol_is_the_defaults():
+    assert preset("dyngrasp") == {**defaults(), "protocol": "dyngrasp"}
+    assert protocol_of({}) == "dyngrasp"
+    assert protocol_of(id_options(with_protocol({}))) == "dyngrasp"
+
+
+def test_the_paper_preset_sets_every_listed_option_off_its_default():
+    paper = preset("paper")
+    assert paper["protocol"] == "paper"
+    for name, value in PROTOCOLS["paper"].items():
+        assert value != defaults()[name], name
+        assert paper[name] == value
+    recorded = id_options(paper)
+    assert protocol_of(recorded) == "paper" and departures(recorded) == set()
+
+
+def test_options_given_with_a_protocol_override_it_and_leave_it():
+    values = with_protocol({"protocol": "paper", "cangrasp": "grasp"})
+    assert values["cangrasp"] == "grasp" and values["arm_limits"] == "original"
+    recorded = id_options(values)
+    assert departures(recorded) == {"cangrasp"}
+    assert protocol_of(recorded) is None  # a factor study, not the paper's table
+    # the same value as the dyngrasp default is no departure there
+    assert protocol_of(id_options(with_protocol({"cangrasp": "grasp"}))) == "dyngrasp"
+
+
+def test_unknown_protocols_and_values_are_refused():
+    with pytest.raises(DyngraspError, match="protocol"):
+        with_protocol({"protocol": "nope"})
+    assert departures({"protocol": "nope"}) == {"protocol"}
+    with pytest.raises(DyngraspError, match="cangrasp"):
+        check_overrides({"cangrasp": "ball"})
+
+
+def test_controller_options_are_the_config_fields_with_their_defaults():
+    cfg = ControllerConfig()
+    controller = [o for o in OPTIONS if o.controller]
+    assert {o.name for o in controller} == {
+        "cangrasp",
+        "rank_charge",
+        "pick_cost",
+        "final_approach",
+    }
+    for o in controller:
+        assert o.default == getattr(cfg, o.name)
+    opts = TrialOptions(**trial_values(preset("paper")))
+    assert opts.controller() == {k: PROTOCOLS["paper"][k] for k in opts.controller()}
+
+
+# ---------------------------------------------------------------------- arm limits
+@pytest.mark.parametrize(
+    ("robot", "velocity", "tol"),
+    [("ur5", [0.315] * 3 + [0.32] * 3, 0.1), ("mico", [0.35] * 6, 0.03)],
+)
+def test_original_arm_limits(robot, velocity, tol):
+    spec = get_robot(robot)
+    moving = spec.moving_at("original")
+    np.testing.assert_allclose(moving.max_velocity, velocity)
+    np.testing.assert_allclose(moving.max_acceleration, 1.0)
+    assert moving.original.cangrasp_joint_tol_rad == tol
+    assert spec.moving_at("rated") is spec
+    assert np.all(spec.max_velocity > moving.max_velocity)  # the spec itself unchanged
+
+
+def test_a_robot_the_original_never_ran_has_no_original_limits():
+    with pytest.raises(DyngraspError, match="arm-limits rated"):
+        get_robot("panda").moving_at("original")
+
+
+# ---------------------------------------------------------------------- task layout
+@pytest.mark.parametrize(
+    ("robot", "scenario"),
+    [
+        ("ur5", "linear"),
+        ("ur5", "slab"),
+        ("ur5", "zmotion"),
+        ("ur5", "sinusoid"),
+        ("mico", "linear"),
+        ("mico", "obstacles"),
+        ("mico", "zmotion"),
+    ],
+)
+def test_original_layout_keeps_theta_in_the_task_files_range(robot, scenario):
+    by = ORIGINAL_THETA_DEG[robot]
+    lo, hi = by.get(scenario, by["*"])
+    tasks = sample_tasks(robot, scenario, OBJECTS, 10, 0, layout="original")
+    theta = np.array([t.theta_deg for t in tasks])
+    offset = (theta - lo) % 360.0  # within [lo, hi] measured from lo, across 0 degrees
+    assert np.all(offset <= hi - lo + 1e-9), theta
+    assert np.ptp(offset) > 0.5 * (hi - lo)  # spread over the range, not one value
+
+
+def test_original_layout_has_the_mico_circles_of_the_task_files():
+    tasks = sample_tasks("mico", "circular", OBJECTS, 10, 0, layout="original")
+    r = np.array([t.distance_m for t in tasks])
+    assert np.all((r >= 0.30) & (r <= 0.50)) and r.min() > DISTANCE_RANGE_M["mico"][1] - 0.1
+    assert get_scenario("circular").distance_range_m("mico") == DISTANCE_RANGE_M["mico"]
+
+
+def test_the_layout_changes_only_where_paths_are_placed():
+    """One draw either way: the same speeds, directions, yaws and seeds."""
+    a = sample_tasks("ur5", "zmotion", OBJECTS, 5, 3)
+    b = sample_tasks("ur5", "zmotion", OBJECTS, 5, 3, layout="original")
+    for x, y in zip(a, b, strict=True):
+        assert (x.direction, x.object_yaw_rad, x.seed, x.z_start_m, x.speed_mps) == (
+            y.direction,
+            y.object_yaw_rad,
+            y.seed,
+            y.z_start_m,
+            y.speed_mps,
+        )
+    assert any(x.theta_deg != y.theta_deg for x, y in zip(a, b, strict=True))
+
+
+# ---------------------------------------------------------------------- Kalman filter
+def _track(predictor, n: int, v=(0.05, 0.0, 0.0)):
+    for k in range(n):
+        t = 0.2 * k
+        predictor.update(t, Pose(tuple(np.array([0.5, 0.1, 0.01]) + np.array(v) * t)))
+    return predictor
+
+
+def test_kf_tuning_original_builds_the_original_filter():
+    assert isinstance(
+        predictor_for_sensor("kf", 0.0, kf_tuning="original"), OriginalKalmanPredictor
+    )
+    assert not isinstance(predictor_for_sensor("kf", 0.0), OriginalKalmanPredictor)
+    with pytest.raises(DyngraspError, match="tuning"):
+        predictor_for_sensor("kf", 0.0, kf_tuning="best")
+
+
+def test_the_original_filter_predicts_at_once_and_its_velocity_lags():
+    """It answers from the first observation (a static object), and on a 5 cm/s line its
+    velocity estimate is far behind after two observations, within 10 % after 6 s, where
+    the tuned filter is exact at once."""
+    first = _track(OriginalKalmanPredictor(), 1)
+    assert first.ready
+    np.testing.assert_allclose(first.predict(1.0).position, (0.5, 0.1, 0.01))
+    assert _track(OriginalKalmanPredictor(), 2).velocity()[0] < 0.01
+    late = _track(OriginalKalmanPredictor(), 31)
+    assert late.velocity()[0] == pytest.approx(0.05, rel=0.1)
+    tuned = _track(predictor_for_sensor("kf", 0.0), 3)
+    assert tuned.velocity()[0] == pytest.approx(0.05, rel=1e-3)
