@@ -23,6 +23,7 @@ from controller_fakes import (
     top_grasp,
 )
 from dyngrasp.geometry import Pose, angle_between_rotations, axis_angle_matrix, make_transform
+from dyngrasp.grasps import GraspSet
 from dyngrasp.grasps.database import load_grasp_database
 from dyngrasp.motions import sample_tasks
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
@@ -152,19 +153,35 @@ def test_no_reachable_grasp_when_the_offered_grasps_are_out_of_reach():
 
 
 @pytest.mark.parametrize(
-    ("floor_above_grasp_m", "status"),
+    ("penetration_m", "status"),
     [(0.002, Status.TRACKING), (0.005, Status.NO_REACHABLE_GRASP)],
 )
-def test_the_grasp_configuration_must_be_free_within_the_grasp_margin(floor_above_grasp_m, status):
-    """The grasp's TCP 2 mm under a floor is tolerated (``grasp_margin_m`` = 3 mm), 5 mm
-    is not; the pre-grasp, backed off above, is free either way."""
-    floor = CUBE_AT[2] + floor_above_grasp_m
-    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), FakeChecker(UR5, floor_z=floor))
+def test_the_grasp_may_touch_the_target_within_the_grasp_margin(penetration_m, status):
+    """The open gripper at the grasp may press 2 mm into the target (``grasp_margin_m`` =
+    3 mm), not 5 mm; the pre-grasp, backed off, is clear either way."""
+    palm = 0.05  # the palm point at the grasp is this far from the target's centre
+    scene = FakeChecker(UR5, target_radius=palm + penetration_m, palm_m=palm)
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), scene)
     assert ctrl.cfg.grasp_margin_m == pytest.approx(0.003)
     ctrl.observe(0.0, Pose(CUBE_AT))
     cmd = ctrl.cycle(_at_home(0.0))
     assert cmd.status is status
     assert (cmd.trajectory is not None) == (status is Status.TRACKING)
+
+
+@pytest.mark.parametrize(
+    ("floor_above_grasp_m", "status"),
+    [(-0.001, Status.TRACKING), (0.002, Status.NO_REACHABLE_GRASP)],
+)
+def test_the_grasp_must_clear_everything_but_the_target(floor_above_grasp_m, status):
+    """Against anything but the target (here a floor) the grasp gets no margin: the final
+    approach checks it at the scene's own (0), so PICKGRASP does too: 2 mm into the floor
+    is refused, 1 mm above it is fine."""
+    floor = CUBE_AT[2] + floor_above_grasp_m
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), FakeChecker(UR5, floor_z=floor))
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert cmd.status is status
 
 
 def test_plan_failed_when_the_arm_starts_in_collision():
@@ -249,7 +266,9 @@ CANGRASP_ANGLE_DEG = 20.0
     ],
 )
 def test_cangrasp_bounds_distance_and_angle_to_the_pregrasp(offset_m, angle_deg, holds):
-    ctrl, pre = _tracked_to_pregrasp()
+    """``cangrasp`` "pregrasp": a ball of 1.1 b and a cone of 20 degrees about the
+    pre-grasp."""
+    ctrl, pre = _tracked_to_pregrasp(config=ControllerConfig(cangrasp="pregrasp"))
     cfg = ctrl.cfg
     assert cfg.cangrasp_backoff_factor * UR5.backoff_m == pytest.approx(CANGRASP_DISTANCE_M)
     assert cfg.cangrasp_angle_deg == CANGRASP_ANGLE_DEG
@@ -265,6 +284,63 @@ def test_cangrasp_bounds_distance_and_angle_to_the_pregrasp(offset_m, angle_deg,
     assert cmd.status is (Status.APPROACHING if holds else Status.TRACKING)
     assert (cmd.close_at is not None) == holds
     assert ctrl.phase == ("grasping" if holds else "track")
+
+
+#: Lateral slack (m) of the paper's CANGRASP with the hand at the pre-grasp's distance.
+LATERAL_SLACK_M = np.sqrt(CANGRASP_DISTANCE_M**2 - UR5.backoff_m**2)
+
+
+def _cycle_at(ctrl, pose: np.ndarray):
+    """One cycle with the arm measured at the TCP pose ``pose``, after the tracking
+    motion arrived."""
+    q = tcp_config(UR5, pose, ctrl.trajectory.goal)
+    assert _close(fk(UR5, q), pose, 1e-6, 1e-4)
+    return ctrl.cycle(ArmState(ctrl.trajectory.end_time + 0.5, q, np.zeros(UR5.dof)))
+
+
+@pytest.mark.parametrize(
+    ("lateral_m", "back_m", "holds"),
+    [
+        (0.0, 0.0, True),
+        (LATERAL_SLACK_M - 0.002, 0.0, True),
+        (LATERAL_SLACK_M + 0.002, 0.0, False),
+        (0.0, 0.1 * UR5.backoff_m - 0.002, True),
+        (0.0, 0.1 * UR5.backoff_m + 0.002, False),
+        (0.0, -0.5 * UR5.backoff_m, True),
+    ],
+)
+def test_cangrasp_measures_to_the_planned_grasp(lateral_m, back_m, holds):
+    """The default (the paper's, Sec. IV-A): within 1.1 b of the planned *grasp*: at the
+    pre-grasp's distance b that leaves about 0.46 b sideways and 0.1 b further back."""
+    ctrl, pre = _tracked_to_pregrasp()
+    assert ctrl.cfg.cangrasp == "grasp"
+    approach = pre[:3, 2]  # the TCP's +z, toward the object
+    side = np.cross(approach, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    shift = lateral_m * side - back_m * approach
+    cmd = _cycle_at(ctrl, make_transform(np.eye(3), shift) @ pre)
+    assert cmd.status is (Status.APPROACHING if holds else Status.TRACKING)
+
+
+@pytest.mark.parametrize(
+    ("turn_rad", "mode", "holds"),
+    [
+        (0.09, "grasp-or-joints", True),
+        (0.11, "grasp-or-joints", False),
+        (0.09, "grasp", False),
+    ],
+)
+def test_cangrasp_joint_alternative_of_the_original_code(turn_rad, mode, holds):
+    """ "grasp-or-joints": also when every arm joint is within the robot's original
+    tolerance (UR5: 0.1 rad) of the planned pre-grasp IK. The base joint turned by 0.09 rad
+    moves the hand some 5 cm sideways, beyond the Cartesian test, but within the joints'."""
+    ctrl, pre = _tracked_to_pregrasp(config=ControllerConfig(cangrasp=mode))
+    assert UR5.original.cangrasp_joint_tol_rad == pytest.approx(0.1)
+    q = ctrl.planned_q_pre.copy()
+    q[0] += turn_rad
+    assert np.linalg.norm(fk(UR5, q)[:3, 3] - pre[:3, 3]) > LATERAL_SLACK_M
+    cmd = ctrl.cycle(ArmState(ctrl.trajectory.end_time + 0.5, q, np.zeros(UR5.dof)))
+    assert cmd.status is (Status.APPROACHING if holds else Status.TRACKING)
 
 
 @pytest.mark.parametrize("estimate_now", [False, True])
@@ -382,28 +458,117 @@ def test_final_approach_follows_the_object_while_the_hand_closes_then_lifts(appr
     assert cmd.done_at == pytest.approx(traj.end_time + cfg.hold_s)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="PICKGRASP accepts the grasp configuration with grasp_margin_m (3 mm) of "
-    "penetration tolerated against everything but only the target is ignored in the final "
-    "approach, whose trajectory is checked at the scene's own margin (0): a grasp within "
-    "3 mm of the pad (here a floor) is tracked, CANGRASP holds, and the final approach is "
-    "rejected every cycle, so the controller never grasps",
-)
-def test_a_grasp_accepted_within_the_grasp_margin_is_executed():
-    floor = CUBE_AT[2] + 0.002  # the grasp's TCP 2 mm under it: accepted by PICKGRASP
-    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), FakeChecker(UR5, floor_z=floor))
-    log = _drive(ctrl, lambda t: Pose(CUBE_AT), t_end=4.0)
+@pytest.fixture(scope="module")
+def joint_linear():
+    """The original's final approach, toward the cube moving at 3 cm/s."""
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp()], width_m=0.05),
+        predictor="cv",
+        config=ControllerConfig(final_approach="joint-linear"),
+    )
+    obj = _moving(CUBE_AT, CUBE_VELOCITY)
+    log = _drive(ctrl, obj, t_end=8.0)
+    approaching = [k for k, (_, cmd, _) in enumerate(log) if cmd.status is Status.APPROACHING]
+    assert len(approaching) == 1, [cmd.status for _, cmd, _ in log]
+    return ctrl, obj, log[approaching[0]]
+
+
+def test_joint_linear_approach_is_uncharged_and_reaches_the_grasp_one_second_on(joint_linear):
+    ctrl, obj, (t, cmd, before) = joint_linear
+    traj, g = cmd.trajectory, ctrl.current
+    # uncharged, as the original ran it: it starts at once, where the arm is
+    assert cmd.compute_s == 0.0 and traj.t0 == pytest.approx(t)
+    np.testing.assert_allclose(traj.positions[0], before.sample(t)[0], atol=1e-9)
+    assert cmd.close_at == pytest.approx(t + 1.0)
+    # at the grasp of the pose predicted 1 s ahead (exact for a linear motion) then, and
+    # at the grasp of the pose 0.2 s later (the hand's 0.33 s closing binds here)
+    closing = max(controller_module.JOINT_LINEAR_CLOSE_S, ctrl.closing_time_s(g))
+    for tk in (cmd.close_at, cmd.close_at + closing):
+        assert _close(_tcp_at(traj, tk), obj(tk).matrix() @ ctrl.grasps.grasps[g], 1e-3, 0.5)
+    assert cmd.done_at == pytest.approx(traj.end_time + ctrl.cfg.hold_s)
+
+
+def test_joint_linear_approach_is_linear_in_joint_space(joint_linear):
+    """Between the pre-grasp waypoint and the grasp the joints move on a straight line at
+    constant speed (the original's 240 interpolated steps)."""
+    ctrl, obj, (t, cmd, _) = joint_linear
+    traj = cmd.trajectory
+    t_grasp = cmd.close_at
+    t_pre = t_grasp - 0.5  # the pre-grasp waypoint is reached within the first half
+    q_a, q_b = traj.sample(t_pre)[0], traj.sample(t_grasp)[0]
+    for f in (0.25, 0.5, 0.75):
+        q = traj.sample(t_pre + f * (t_grasp - t_pre))[0]
+        np.testing.assert_allclose(q, q_a + f * (q_b - q_a), atol=1e-6)
+    speeds = np.array([traj.sample(tk)[1] for tk in np.linspace(t_pre, t_grasp, 7)[1:-1]])
+    assert np.abs(speeds - speeds[0]).max() < 1e-9
+
+
+@pytest.mark.parametrize(("rank_charge", "charged"), [("scored", False), ("every", True)])
+def test_rank_charge_every_charges_the_random_draw_too(rank_charge, charged):
+    """An uncharged ranker (the random baseline's kind) costs 0.135 s under "every"."""
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp(FAR)]),
+        ranker=FixedRanker([0]),
+        config=ControllerConfig(rank_charge=rank_charge),
+    )
+    assert not ctrl.ranker.charged
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert cmd.status is Status.NO_REACHABLE_GRASP
+    expected = CLOCK.budget("ik", 2) + (CLOCK.budget("rank") if charged else 0.0)
+    assert cmd.compute_s == pytest.approx(expected)
+
+
+def _pick_costs(grasps, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per grasp: the joint distance from ``q`` to its nearest pre-grasp IK, and that plus
+    the distance from ``q`` to the grasp IK nearest that pre-grasp IK (the cube at rest)."""
+    pre_cost, both_cost = [], []
+    for g in range(len(grasps)):
+        obj = Pose(CUBE_AT).matrix()
+        (pre,) = solve_ik(UR5, (obj @ grasps.pregrasps[g])[None], seeds=q[None])
+        (grs,) = solve_ik(UR5, (obj @ grasps.grasps[g])[None], seeds=q[None])
+        pre = nearest_equivalent(UR5, pre, q)
+        q_pre = pre[np.argmin(joint_distance(pre, q))]
+        grs = nearest_equivalent(UR5, grs, q_pre)
+        q_g = grs[np.argmin(joint_distance(grs, q_pre))]
+        pre_cost.append(joint_distance(q_pre, q))
+        both_cost.append(joint_distance(q_pre, q) + joint_distance(q_g, q))
+    return np.array(pre_cost), np.array(both_cost)
+
+
+def test_pick_cost_both_adds_the_distance_to_the_grasp_ik():
+    """Grasp 0: the top grasp's pre-grasp, its grasp 15 cm off along -y; grasp 1: the top
+    grasp moved 4 cm along y. The arm at home is nearer grasp 1's pre-grasp, but nearer
+    grasp 0 counting both configurations: each cost chooses its own argmin."""
+    top = grasp_set(UR5, [top_grasp()])
+    move = lambda dy: make_transform(np.eye(3), np.array([0.0, dy, 0.0]))  # noqa: E731
+    grasps = GraspSet(
+        "cube",
+        "ur5",
+        np.array([move(-0.15) @ top.grasps[0], move(0.04) @ top.grasps[0]]),
+        np.array([top.pregrasps[0], move(0.04) @ top.pregrasps[0]]),
+        np.ones(2),
+        np.full(2, 0.05),
+    )
+    pre_cost, both_cost = _pick_costs(grasps, UR5.home)
+    assert np.argmin(pre_cost) != np.argmin(both_cost)  # the case tells the costs apart
+    for mode, cost in (("pregrasp", pre_cost), ("both", both_cost)):
+        ctrl = _fake_controller(grasps, config=ControllerConfig(pick_cost=mode))
+        ctrl.observe(0.0, Pose(CUBE_AT))
+        assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+        assert ctrl.current == int(np.argmin(cost)), mode
+
+
+def test_a_grasp_near_the_floor_is_skipped_for_one_the_final_approach_accepts():
+    """Two grasps: one whose TCP is 2 mm under a floor (which the final approach would
+    refuse every cycle) and one 2 cm higher. PICKGRASP takes the higher one, and the
+    controller goes on to grasp."""
+    low, high = top_grasp(), top_grasp((0.0, 0.0, 0.02))
+    floor = CUBE_AT[2] + 0.002
+    ctrl = _fake_controller(grasp_set(UR5, [low, high]), FakeChecker(UR5, floor_z=floor))
+    log = _drive(ctrl, lambda t: Pose(CUBE_AT), t_end=6.0)
     statuses = [cmd.status for _, cmd, _ in log]
-    assert statuses[0] is Status.TRACKING  # PICKGRASP accepted the grasp
-    if ctrl.phase == "track":
-        # the arm rests at the pre-grasp, where CANGRASP holds, cycle after cycle
-        t_last = log[-1][0]
-        q, qd = ctrl.trajectory.sample(t_last)
-        pre = Pose(CUBE_AT).matrix() @ ctrl.grasps.pregrasps[0]
-        assert _close(fk(UR5, q), pre, 1e-4, 0.01)
-        assert ctrl._can_grasp(ArmState(t_last, q, qd))
+    assert statuses[0] is Status.TRACKING and ctrl.current == 1
     assert Status.APPROACHING in statuses, statuses
 
 

@@ -6,6 +6,15 @@ from dataclasses import dataclass, fields
 
 from dyngrasp.errors import DyngraspError
 
+#: CANGRASP's tests (:attr:`ControllerConfig.cangrasp`).
+CANGRASP_MODES = ("grasp", "grasp-or-joints", "pregrasp")
+#: Which rankings the budget clock charges (:attr:`ControllerConfig.rank_charge`).
+RANK_CHARGES = ("scored", "every")
+#: PICKGRASP's costs (:attr:`ControllerConfig.pick_cost`).
+PICK_COSTS = ("pregrasp", "both")
+#: Final approaches (:attr:`ControllerConfig.final_approach`).
+FINAL_APPROACHES = ("follow", "joint-linear")
+
 
 @dataclass(frozen=True)
 class ControllerConfig:
@@ -53,11 +62,40 @@ class ControllerConfig:
     #: When no filtered grasp is feasible, try up to this many further batches of
     #: ``FILTER_SIZE`` grasps down the ranking (0: the paper, the filtered grasps only).
     more_grasps: int = 0
+    #: CANGRASP: "grasp", the paper's test (Sec. IV-A): the end effector within
+    #: ``cangrasp_backoff_factor`` b of the planned *grasp* position and within
+    #: ``cangrasp_angle_deg`` of its orientation, which with the hand at the pre-grasp
+    #: leaves about 0.46 b of lateral slack; "grasp-or-joints", that or, as the original
+    #: code also accepted, every arm joint within the robot's
+    #: ``original.cangrasp_joint_tol_rad`` of the planned pre-grasp IK; "pregrasp", the end
+    #: effector within ``cangrasp_backoff_factor`` b and the angle of the pre-grasp.
+    cangrasp: str = "grasp"
+    #: Which rankings the budget clock charges: "scored", those that compute scores (a
+    #: random draw costs nothing); "every", every ranking (the original charged 0.135 s to
+    #: the random baseline too).
+    rank_charge: str = "scored"
+    #: PICKGRASP's cost: "pregrasp", the joint distance from the arm to the pre-grasp IK;
+    #: "both", that plus the distance from the arm to the grasp IK (the original).
+    pick_cost: str = "pregrasp"
+    #: The final approach: "follow", a Cartesian path planned in the object's predicted
+    #: frame (align, advance, close while following, lift); "joint-linear", the
+    #: original's: from the arm's configuration, joint-linear over ``approach_horizon_s``
+    #: to the grasp IK at the pose predicted that far ahead, close while holding still,
+    #: lift.
+    final_approach: str = "follow"
+
+
+_CHOICES = {
+    "cangrasp": CANGRASP_MODES,
+    "rank_charge": RANK_CHARGES,
+    "pick_cost": PICK_COSTS,
+    "final_approach": FINAL_APPROACHES,
+}
 
 
 def check_overrides(overrides: dict[str, object]) -> None:
     """DyngraspError unless every key of ``overrides`` is a :class:`ControllerConfig`
-    field and its value has the field's type."""
+    field, its value has the field's type and, for a named mode, is one of its names."""
     known = {f.name: f for f in fields(ControllerConfig)}
     defaults = ControllerConfig()
     for name, value in overrides.items():
@@ -71,4 +109,9 @@ def check_overrides(overrides: dict[str, object]) -> None:
         ):
             raise DyngraspError(
                 f"controller parameter {name} takes a {type(default).__name__}, got {value!r}"
+            )
+        if name in _CHOICES and value not in _CHOICES[name]:
+            raise DyngraspError(
+                f"controller parameter {name}: unknown value {value!r}: choose one of "
+                f"{', '.join(_CHOICES[name])}"
             )

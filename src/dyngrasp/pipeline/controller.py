@@ -31,6 +31,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import (
     Pose,
     angle_between_rotations,
@@ -48,9 +49,13 @@ from dyngrasp.pipeline.rankers import FILTER_SIZE, AllGrasps, GraspRanker
 from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
-from dyngrasp.planning.trajectory import JointTrajectory
+from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
+
+#: The original code's closing time (s) in its final approach: the hand closes over
+#: 0.2 s while following the object (the paper's t'' = 0.1 s).
+JOINT_LINEAR_CLOSE_S = 0.2
 
 IK_RETRY_S = 1.0
 """A target that random IK seeds did not solve gets random seeds again after this long (s);
@@ -165,6 +170,9 @@ class DynamicGraspController:
         self.phase = "track"
         self.current: int | None = None
         self.planned_pregrasp: np.ndarray | None = None
+        """The chosen grasp's pre-grasp pose (world) at the pose it was chosen for."""
+        self.planned_q_pre: np.ndarray | None = None
+        """The pre-grasp IK the latest tracking cycle planned to."""
         self.trajectory = JointTrajectory.hold(robot.home)
         self.previous_path: np.ndarray | None = None
         self.arrival_s: float | None = None
@@ -254,7 +262,7 @@ class DynamicGraspController:
         extra = self.cfg.more_grasps
         size = FILTER_SIZE * (1 + extra)
         ranked = np.asarray(self.ranker.rank(self.grasps, predicted, velocity, self.rng, size))
-        if self.ranker.charged:
+        if self.ranker.charged or self.cfg.rank_charge == "every":
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = None
         for start in range(0, len(ranked) if extra else 1, FILTER_SIZE):
@@ -269,10 +277,18 @@ class DynamicGraspController:
             self.stats.num_grasp_switches += 1
         self.current = g
         self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
+        self.planned_q_pre = q_pre
         return self._plan_to(arm, q_pre)
 
     def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
-        """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None."""
+        """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None.
+
+        The cost is the joint distance from the arm to the pre-grasp IK (``pick_cost``
+        "pregrasp"), plus the distance from the arm to the grasp IK ("both"). A grasp
+        counts only where its pre-grasp IK is collision-free, its grasp IK follows from
+        the pre-grasp without a large joint jump, and the open gripper at the grasp is
+        free as the final approach checks it (the target ignored) and within
+        ``grasp_margin_m`` of the target."""
         if len(idx) == 0:
             return None
         q_now, t_now, n = arm.q, arm.t, len(idx)
@@ -301,6 +317,7 @@ class DynamicGraspController:
         self.stats.num_ik_calls += len(targets)
         self.clock.charge("ik", time.perf_counter() - t_ik, count=len(targets))
         self._place_scene(pose)
+        both = self.cfg.pick_cost == "both"
         best = None
         for k in range(n):
             pre, grs = sols[k], sols[n + k]
@@ -316,7 +333,14 @@ class DynamicGraspController:
                 q_g = self._nearest_first(grs, q_pre)[0]
                 if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
                     continue
-                if self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]:
+                if both:
+                    cost += float(joint_distance(q_g, q_now))
+                    if best is not None and cost >= best[0]:
+                        continue
+                if (
+                    self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]
+                    and self.scene.free(q_g, ignore_target=True)[0]
+                ):
                     best = (cost, int(idx[k]), q_pre, q_g)
                     break
         return None if best is None else best[1:]
@@ -386,27 +410,116 @@ class DynamicGraspController:
 
     # ------------------------------------------------------------------ grasping
     def _can_grasp(self, arm: ArmState) -> bool:
-        """CANGRASP on the current estimated (not predicted) object pose."""
+        """CANGRASP (:attr:`ControllerConfig.cangrasp`) on the current estimated (not
+        predicted) object pose."""
         if self.current is None:
             return False
-        est = (
-            self.pose_at(arm.t) if self.cfg.estimate_now else self.predictor.predict(0.0)
-        ).matrix()
-        pre = est @ self.grasps.pregrasps[self.current]
+        cfg = self.cfg
+        est = (self.pose_at(arm.t) if cfg.estimate_now else self.predictor.predict(0.0)).matrix()
+        frames = self.grasps.pregrasps if cfg.cangrasp == "pregrasp" else self.grasps.grasps
+        goal = est @ frames[self.current]
         ee = fk(self.robot, arm.q)
-        d = float(np.linalg.norm(ee[:3, 3] - pre[:3, 3]))
-        ang = float(np.degrees(angle_between_rotations(ee, pre)))
-        return (
-            d <= self.cfg.cangrasp_backoff_factor * self.robot.backoff_m
-            and ang <= self.cfg.cangrasp_angle_deg
-        )
+        d = float(np.linalg.norm(ee[:3, 3] - goal[:3, 3]))
+        ang = float(np.degrees(angle_between_rotations(ee, goal)))
+        near = d <= cfg.cangrasp_backoff_factor * self.robot.backoff_m
+        if near and ang <= cfg.cangrasp_angle_deg:
+            return True
+        if cfg.cangrasp != "grasp-or-joints" or self.planned_q_pre is None:
+            return False
+        if self.robot.original is None:
+            raise DyngraspError(
+                f"cangrasp grasp-or-joints needs {self.robot.name}'s original joint tolerance, "
+                "which only the UR5 and the Mico have: use cangrasp grasp"
+            )
+        tol = self.robot.original.cangrasp_joint_tol_rad
+        return bool(np.all(np.abs(arm.q - self.planned_q_pre) <= tol))
 
     def closing_time_s(self, grasp: int) -> float:
         """Time (s) the fingers need to close from open onto the grasp's width."""
         return self.robot.closing_time_s(float(self.grasps.width_m[grasp]))
 
     def _plan_final_approach(self, arm: ArmState) -> Command | None:
-        """Approach, close while following the target, lift and hold: one open-loop plan."""
+        """The final approach of :attr:`ControllerConfig.final_approach`, or None where
+        its IK or its collision check fails (tracking goes on)."""
+        if self.cfg.final_approach == "joint-linear":
+            return self._joint_linear_approach(arm)
+        return self._following_approach(arm)
+
+    def _commit(self, arm: ArmState, traj: JointTrajectory, close_at: float) -> Command:
+        """The final approach ``traj`` committed: close at ``close_at``, judge after the
+        hold."""
+        self.trajectory = traj
+        self.phase = "grasping"
+        self.stats.grasp_time_s = arm.t
+        return Command(
+            compute_s=self.clock.charged_s,
+            status=Status.APPROACHING,
+            trajectory=traj,
+            close_at=close_at,
+            done_at=traj.end_time + self.cfg.hold_s,
+        )
+
+    def _lift_poses(self, lifted_from: np.ndarray) -> tuple[list[float], list[np.ndarray]]:
+        """The lift's waypoints: (durations s after the lift starts, TCP poses) straight up
+        by ``lift_m`` (plus the conveyor's estimated rise, ``lift_over_rise``) from
+        ``lifted_from`` over ``lift_s``."""
+        cfg = self.cfg
+        lift_m = cfg.lift_m
+        if cfg.lift_over_rise:
+            # a conveyor rising under the hand (z motion) must not catch up during the hold
+            rise_mps = max(0.0, float(self.predictor.velocity()[2]))
+            lift_m += rise_mps * (cfg.lift_s + cfg.hold_s)
+        n_lift = max(2, int(np.ceil(cfg.lift_s / cfg.waypoint_dt_s)))
+        times, poses = [], []
+        for k in range(1, n_lift + 1):
+            s = k / n_lift
+            up = make_transform(np.eye(3), np.array([0.0, 0.0, lift_m * s]))
+            times.append(cfg.lift_s * s)
+            poses.append(up @ lifted_from)
+        return times, poses
+
+    def _joint_linear_approach(self, arm: ArmState) -> Command | None:
+        """The original code's final approach, open loop and uncharged as it ran there:
+        from the arm's configuration to the pre-grasp IK at the estimated present pose,
+        joint-linear to the grasp IK at the pose predicted ``approach_horizon_s`` ahead,
+        then on to the grasp at the pose predicted ``max(JOINT_LINEAR_CLOSE_S, closing
+        time)`` later while the hand closes, then the lift (Cartesian waypoints, joint-
+        linear between them) and the hold.
+
+        The original commanded the pre-grasp IK as its first waypoint (the arm, within
+        CANGRASP, was about there); here the arm gets there at its velocity limits, at
+        most ``align_fraction`` of the approach, and the grasp is still reached
+        ``approach_horizon_s`` after the start. Consecutive configurations may differ by
+        at most ``4 max_waypoint_jump_rad`` (2 rad, the original's limit)."""
+        cfg = self.cfg
+        g = self.current
+        t0 = arm.t
+        t_arrive = t0 + cfg.approach_horizon_s
+        follow = max(JOINT_LINEAR_CLOSE_S, self.closing_time_s(g))
+        q0, _ = self.trajectory.sample(t0)
+        grasp = self.grasps.grasps[g]
+        poses = [
+            self.pose_at(t0).matrix() @ self.grasps.pregrasps[g],
+            self.pose_at(t_arrive).matrix() @ grasp,
+            self.pose_at(t_arrive + follow).matrix() @ grasp,
+        ]
+        lift_times, lift_poses = self._lift_poses(poses[-1])
+        jump = 4 * cfg.max_waypoint_jump_rad
+        qs = self._cartesian_ik(q0, np.array(poses + lift_poses), max_jump_rad=jump)
+        if qs is None:
+            return None
+        speed = np.max(np.abs(qs[0] - q0) / self.robot.max_velocity)
+        t_pre = min(max(float(speed), EXECUTION_DT), cfg.align_fraction * cfg.approach_horizon_s)
+        approach = [t_pre, cfg.approach_horizon_s, cfg.approach_horizon_s + follow]
+        times = np.array([0.0, *approach, *(approach[-1] + np.array(lift_times))])
+        traj = _joint_linear(t0, times, np.vstack([q0, qs]))
+        if not self._trajectory_free(traj, ignore_target=True):
+            return None
+        return self._commit(arm, traj, close_at=t_arrive)
+
+    def _following_approach(self, arm: ArmState) -> Command | None:
+        """Approach, close while following the target, lift and hold: one open-loop plan
+        in the object's predicted frame."""
         cfg = self.cfg
         g = self.current
         t_plan = time.perf_counter()
@@ -437,18 +550,9 @@ class DynamicGraspController:
             tk = t_arrive + follow * k / n_follow
             times.append(tk - t_start)
             poses.append(self.pose_at(tk).matrix() @ grasp)
-        lifted_from = poses[-1]
-        lift_m = cfg.lift_m
-        if cfg.lift_over_rise:
-            # a conveyor rising under the hand (z motion) must not catch up during the hold
-            rise_mps = max(0.0, float(self.predictor.velocity()[2]))
-            lift_m += rise_mps * (cfg.lift_s + cfg.hold_s)
-        n_lift = max(2, int(np.ceil(cfg.lift_s / cfg.waypoint_dt_s)))
-        for k in range(1, n_lift + 1):
-            s = k / n_lift
-            up = make_transform(np.eye(3), np.array([0.0, 0.0, lift_m * s]))
-            times.append(times[-1] + cfg.lift_s / n_lift)
-            poses.append(up @ lifted_from)
+        lift_times, lift_poses = self._lift_poses(poses[-1])
+        times += list(times[-1] + np.array(lift_times))
+        poses += lift_poses
         qs = self._cartesian_ik(q0, np.array(poses[1:]))
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
@@ -457,19 +561,14 @@ class DynamicGraspController:
         traj = JointTrajectory.from_waypoints(t_start, np.array(times), np.vstack([q0, qs]))
         if not self._trajectory_free(traj, ignore_target=True):
             return None
-        self.trajectory = traj
-        self.phase = "grasping"
-        self.stats.grasp_time_s = arm.t
-        return Command(
-            compute_s=self.clock.charged_s,
-            status=Status.APPROACHING,
-            trajectory=traj,
-            close_at=t_arrive,
-            done_at=traj.end_time + cfg.hold_s,
-        )
+        return self._commit(arm, traj, close_at=t_arrive)
 
-    def _cartesian_ik(self, q0: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
-        """IK along a Cartesian path, each waypoint's solution nearest the previous one.
+    def _cartesian_ik(
+        self, q0: np.ndarray, poses: np.ndarray, max_jump_rad: float | None = None
+    ) -> np.ndarray | None:
+        """IK along a Cartesian path, each waypoint's solution nearest the previous one,
+        None where one has no solution or its solution is more than ``max_jump_rad``
+        (default ``max_waypoint_jump_rad``) from the previous one on some joint.
         Closed-form IK (UR arms) solves every waypoint in one batch, as its solutions do
         not depend on the seed; numerical IK goes waypoint by waypoint, warm-started from
         the previous solution."""
@@ -488,11 +587,24 @@ class DynamicGraspController:
             if len(s) == 0:
                 return None
             q_next = self._nearest_first(s, q)[0]
-            if joint_distance(q_next, q) > self.cfg.max_waypoint_jump_rad:
+            if joint_distance(q_next, q) > (max_jump_rad or self.cfg.max_waypoint_jump_rad):
                 return None
             out.append(q_next)
             q = q_next
         return np.array(out)
+
+
+def _joint_linear(t0: float, times: np.ndarray, q: np.ndarray) -> JointTrajectory:
+    """The joint-linear trajectory through waypoints ``q`` (K, dof) at ``times`` (K,)
+    relative to ``t0``, sampled every execution step, at rest at the end."""
+    dt = EXECUTION_DT
+    ts = np.arange(0.0, times[-1] + 1e-9, dt)
+    pos = np.stack([np.interp(ts, times, q[:, j]) for j in range(q.shape[1])], axis=1)
+    seg = np.clip(np.searchsorted(times, ts, side="right") - 1, 0, len(times) - 2)
+    span = np.maximum(np.diff(times), 1e-9)
+    vel = (np.diff(q, axis=0) / span[:, None])[seg]
+    vel[-1] = 0.0
+    return JointTrajectory(t0, dt, pos, vel)
 
 
 def _interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:

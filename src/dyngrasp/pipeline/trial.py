@@ -124,17 +124,22 @@ def _camera_target(task: Task) -> tuple[float, float, float]:
 
 
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
+    """The trial's controller: the arm as it moves under ``arm_limits``, the options'
+    controller fields, then the method's overrides."""
     grasps = method.make_grasps(task.object, robot, opts.object_kind)
     name = method.predictor or opts.predictor
-    predictor = predictor_for_sensor(name, opts.perception().noise_m, truth=_oracle(world))
+    predictor = predictor_for_sensor(
+        name, opts.perception().noise_m, truth=_oracle(world), kf_tuning=opts.kf_tuning
+    )
+    config = replace(ControllerConfig(), **opts.controller(), **dict(method.controller))
     return DynamicGraspController(
-        robot,
+        robot.moving_at(opts.arm_limits),
         grasps,
         predictor,
         scene,
         task.object,
         world.target_model.bottom_z,
-        config=replace(ControllerConfig(), **dict(method.controller)),
+        config=config,
         clock=ComputeClock(opts.clock, opts.clock_scale),
         ranker=method.make_ranker(robot, task.object),
         seed=task.seed,
