@@ -51,7 +51,7 @@ def test_sweep_resumes_and_reports(tmp_path):
     assert 0 <= s2["outside_trials_s"] <= s2["wall_s"]
     assert sorted(_rows(db)) == sorted(s.tid for s in grid)
     table = report(str(db), str(tmp_path / "rep"))
-    cell = table["ur5"]["simple"]["linear"]
+    cell = table["dyngrasp"]["ur5"]["simple"]["linear"]
     # The cell is the stored trials': success rate, the mean grasp time of the successful
     # ones; the CSV adds the rate's Wilson interval.
     store = ResultStore(db)
@@ -66,7 +66,7 @@ def test_sweep_resumes_and_reports(tmp_path):
         assert cell["grasp_time_s"] == pytest.approx(np.mean([r["grasp_time_s"] for r in ok]))
     else:
         assert cell["grasp_time_s"] is None
-    with open(tmp_path / "rep" / "table1.csv", newline="") as f:
+    with open(tmp_path / "rep" / "table1_dyngrasp.csv", newline="") as f:
         [line] = list(csv.DictReader(f))
     assert (line["robot"], line["method"], line["scenario"], line["n"]) == (
         "ur5",
@@ -78,7 +78,9 @@ def test_sweep_resumes_and_reports(tmp_path):
     lo, hi = wilson(len(ok), 2)
     assert float(line["ci_low"]) == pytest.approx(lo, abs=1e-4)
     assert float(line["ci_high"]) == pytest.approx(hi, abs=1e-4)
-    for f in ["table1.md", "table1.csv", "per_object.md", "timing.md", "fig6.png"]:
+    for f in ["table1", "per_object", "timing"]:
+        assert (tmp_path / "rep" / f"{f}_dyngrasp.md").stat().st_size > 0
+    for f in ["table1_dyngrasp.csv", "fig6_dyngrasp.png"]:
         assert (tmp_path / "rep" / f).stat().st_size > 0
 
 
@@ -183,7 +185,8 @@ def test_off_protocol_trials_feed_the_beyond_report_not_table1(tmp_path):
         stored.close()
     assert len(opts) == 6 and sum('"pose_noise_mm": 5.0' in o for o in opts) == 2
     table = report(str(db), str(tmp_path / "rep"))
-    assert table["ur5"]["simple"]["linear"]["n"] == 2  # the paper's protocol only
+    assert list(table) == ["dyngrasp"]  # the off-protocol rows are in no Table I
+    assert table["dyngrasp"]["ur5"]["simple"]["linear"]["n"] == 2
     text = (tmp_path / "rep" / "beyond.md").read_text()
     assert "pose noise, position" in text and "conveyor speed" in text
     for f in ("success_vs_noise_mm.png", "success_vs_speed.png"):

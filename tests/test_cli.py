@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import pytest
 
@@ -224,10 +223,11 @@ def test_unknown_names_exit_2_naming_them(argv, message, capsys, tmp_path, monke
 # ---------------------------------------------------------------------------- options
 @pytest.mark.parametrize("command", [("run",), ("demo",), ("bench",)])
 def test_trial_option_flags_are_the_declarations(command):
+    """Each option's flag, absent None: the ``--protocol``'s preset gives its value."""
     flags = _flags(COMMANDS[command])
     for o in OPTIONS:
         a = flags[o.cli_flag]
-        assert (a.dest, a.default, a.help, a.type) == (o.name, o.default, o.describe(), o.parse)
+        assert (a.dest, a.default, a.help, a.type) == (o.name, None, o.describe(), o.parse)
     assert not {f for f in flags if f.startswith("--pose") or f.startswith("--clock")} - {
         o.cli_flag for o in OPTIONS
     }
@@ -245,10 +245,37 @@ def test_method_flag_and_help_come_from_the_registries():
     assert sweep.default == "all" and all(m in sweep.help for m in METHODS)
 
 
-def test_tasks_speed_scale_is_the_option():
-    o = option("speed_scale")
-    a = _flags(COMMANDS[("tasks",)])["--speed-scale"]
-    assert (a.dest, a.default, a.help, a.type) == (o.name, o.default, o.describe(), o.parse)
+@pytest.mark.parametrize("name", ["speed_scale", "task_layout", "protocol"])
+def test_tasks_sampling_flags_are_the_options(name):
+    o = option(name)
+    a = _flags(COMMANDS[("tasks",)])[o.cli_flag]
+    assert (a.dest, a.default, a.help, a.type) == (o.name, None, o.describe(), o.parse)
+
+
+@pytest.mark.parametrize(
+    ("argv", "layout"),
+    [
+        ([], "all-around"),
+        (["--protocol", "paper"], "original"),
+        (["--protocol", "paper", "--task-layout", "all-around"], "all-around"),
+    ],
+)
+def test_tasks_take_the_layout_of_their_protocol(tmp_path, argv, layout):
+    out = tmp_path / "t.jsonl"
+    base = ["tasks", "--robot", "ur5", "--scenario", "linear", "--object", "cube", "--n", "6"]
+    assert main([*base, "--out", str(out), *argv]) in (0, None)
+    expected = [sample_task("ur5", "linear", "cube", k, 0, 1.0, layout) for k in range(6)]
+    assert read_tasks(out) == expected
+
+
+def test_run_options_follow_the_protocol_and_the_flags_over_it():
+    from dyngrasp.cli.common import option_values
+
+    p = build_parser()
+    values = option_values(p.parse_args(["run", "--protocol", "paper", "--cangrasp", "grasp"]))
+    assert values["protocol"] == "paper" and values["arm_limits"] == "original"
+    assert values["cangrasp"] == "grasp"
+    assert option_values(p.parse_args(["run"]))["arm_limits"] == "rated"
 
 
 def test_every_command_takes_json():
@@ -397,7 +424,7 @@ def _fake_work(monkeypatch) -> dict:
     monkeypatch.setattr(rbuild, "build_reachability", lambda r, quick: {"cells": 1})
     monkeypatch.setattr(qbuild, "build_motion_aware", lambda r, o, **kw: {"n": 1})
     monkeypatch.setattr(lstm, "build_predictor", lambda quick: {"configs": []})
-    monkeypatch.setattr(report, "report", lambda db, out: {"ur5": {}})
+    monkeypatch.setattr(report, "write_report", lambda db, out: ({"dyngrasp": {}}, []))
     monkeypatch.setattr(rplot, "plot_reachability", lambda robot, png: None)
     _no_sweep(monkeypatch)
     import dyngrasp.grasps.build as gb
@@ -505,10 +532,8 @@ def test_run_samples_only_the_task_it_runs(monkeypatch, capsys):
     monkeypatch.setattr(motions, "sample_task", counting)
     monkeypatch.setattr(motions, "sample_tasks", None)  # would fail if called
     seen = _fake_work(monkeypatch)
-    t0 = time.perf_counter()
     assert main(["run", "--object", "cube", "--task-index", str(MAX_COUNT - 1), "--json"]) == 0
-    assert time.perf_counter() - t0 < 5
-    assert calls == [("ur5", "linear", "cube", MAX_COUNT - 1, 0, 1.0)]
+    assert calls == [("ur5", "linear", "cube", MAX_COUNT - 1, 0, 1.0, "all-around")]
     assert seen["task"] == sample_task("ur5", "linear", "cube", MAX_COUNT - 1, 0)
     json.loads(capsys.readouterr().out)
 

@@ -1,11 +1,14 @@
-"""Beyond the paper's protocol: success against conveyor speed, pose noise, sensor latency
-and cycle time, from the rows of a results database that ran with non-default options.
+"""Beyond the protocols: success against conveyor speed, pose noise, sensor latency and
+cycle time, from the rows of a results database whose options depart from their
+protocol's preset (:func:`dyngrasp.options.protocol_of` None: the factor studies).
 
 Each row keeps the trial options that ran it (``options`` in its JSON, absent ones at
-their defaults: :mod:`dyngrasp.options`). A curve varies one factor with every other at
-its default; the default protocol (Table I's) is the curve's point at the default value,
-so the trials of Table I serve there too. Curves are drawn for the linear scenario, per
-robot and method, with Wilson 95% intervals.
+their protocol's preset: :mod:`dyngrasp.options`). A curve varies one factor off the
+default protocol (``dyngrasp``) with every other option at its preset; the default
+protocol's rows are the curve's point at the preset value, so its Table I trials serve
+there too. Rows departing from another protocol, in more than one factor, or in no
+factor here are on no curve (beyond.md counts them). Curves are drawn for the linear
+scenario, per robot and method, with Wilson 95% intervals.
 """
 
 from __future__ import annotations
@@ -15,23 +18,36 @@ from pathlib import Path
 
 import numpy as np
 
-from dyngrasp.bench.report import summarise, wilson
+from dyngrasp.bench.report import mixed_marker, summarise
 from dyngrasp.files import atomic_write_text
-from dyngrasp.options import defaults, departures
+from dyngrasp.options import PROTOCOLS, defaults, departures, option, preset, protocol_of
+
+DEFAULT_PROTOCOL: str = option("protocol").default
+"""The protocol the curves vary from, and whose rows are their point at the preset."""
+
+
+def base_protocol(row: dict) -> str:
+    """The protocol ``row``'s options name (absent: the default), departures or not."""
+    return str((row.get("options") or {}).get("protocol", DEFAULT_PROTOCOL))
 
 
 def options_of(row: dict) -> dict:
-    """The row's trial options with every absent one at its default."""
-    return {**defaults(), **(row.get("options") or {})}
+    """The row's trial options with every absent one at its protocol's preset (at the
+    defaults for a protocol this version does not know)."""
+    name = base_protocol(row)
+    base = preset(name) if name in PROTOCOLS else defaults()
+    return {**base, **(row.get("options") or {})}
 
 
 def differs(row: dict) -> set[str]:
-    """The options in which ``row`` departs from the default protocol (Table I's)."""
+    """The options in which ``row`` departs from its protocol's preset."""
     return departures(row.get("options"))
 
 
-def is_paper_protocol(row: dict) -> bool:
-    return not differs(row)
+def runs_default_protocol(row: dict) -> bool:
+    """Whether ``row`` ran the default protocol's preset (``dyngrasp``, no departure):
+    a Table I row of that protocol."""
+    return protocol_of(row.get("options")) == DEFAULT_PROTOCOL
 
 
 @dataclass(frozen=True)
@@ -61,14 +77,28 @@ FACTORS = (
 )
 
 
+def factor_rows(rows: list[dict], f: Factor, scenario: str = "linear") -> list[dict]:
+    """The rows of ``scenario`` that depart from the default protocol in ``f``'s options
+    only (and in at least one)."""
+    return [
+        r
+        for r in rows
+        if r["scenario"] == scenario
+        and base_protocol(r) == DEFAULT_PROTOCOL
+        and differs(r)
+        and differs(r) <= f.keys
+    ]
+
+
 def curves(rows: list[dict], scenario: str = "linear") -> dict:
-    """{factor: {robot: {method: [(x, success, ci_low, ci_high, n, grasp_time_s)]}}}, each
-    curve sorted by x, from rows that vary only that factor (or none)."""
+    """{factor: {robot: {method: [(x, success, ci_low, ci_high, n, grasp_time_s,
+    versions)]}}}, each curve sorted by x, from the rows that vary only that factor off
+    the default protocol, with that protocol's rows (not for the measured cycle time) at
+    the preset value; grasp_time_s the mean over successes (s), versions the point's
+    rows' versions, sorted."""
     out: dict = {}
     for f in FACTORS:
-        chosen = [
-            r for r in rows if r["scenario"] == scenario and differs(r) <= f.keys and differs(r)
-        ]
+        chosen = factor_rows(rows, f, scenario)
         if not chosen:
             continue
         methods = {(r["robot"], r["method"]) for r in chosen}
@@ -77,7 +107,7 @@ def curves(rows: list[dict], scenario: str = "linear") -> dict:
                 r
                 for r in rows
                 if r["scenario"] == scenario
-                and is_paper_protocol(r)
+                and runs_default_protocol(r)
                 and (r["robot"], r["method"]) in methods
             ]
         by: dict = {}
@@ -86,12 +116,18 @@ def curves(rows: list[dict], scenario: str = "linear") -> dict:
         for (robot, method, x), rs in sorted(by.items()):
             if f.name == "cycle_time":
                 x = float(np.median([f.x(r) for r in rs]))
-            cell = summarise(rs, ("robot",))[robot]
-            ok = sum(bool(r["success"]) for r in rs)
-            lo, hi = wilson(ok, len(rs))
-            point = (x, cell["success"], lo, hi, len(rs), cell["grasp_time_s"])
+            c = summarise(rs, ("robot",))[robot]
+            point = (x, c["success"], c["ci_low"], c["ci_high"], c["n"], c["grasp_time_s"])
+            point += (c["versions"],)
             out.setdefault(f.name, {}).setdefault(robot, {}).setdefault(method, []).append(point)
     return out
+
+
+def off_curves(rows: list[dict], scenario: str = "linear") -> int:
+    """How many of ``rows`` depart from their protocol's preset but are on no curve of
+    :func:`curves`."""
+    on = {id(r) for f in FACTORS for r in factor_rows(rows, f, scenario)}
+    return sum(1 for r in rows if differs(r) and id(r) not in on)
 
 
 def _group(f: Factor, row: dict) -> float:
@@ -107,15 +143,16 @@ def beyond_markdown(c: dict) -> str:
             continue
         lines += [f"## Success vs {f.label}", ""]
         lines += [
-            "| robot | method | x | success [95% CI] | grasp time (s) | n |",
-            "|---" * 6 + "|",
+            "| robot | method | x | success [95% CI] | grasp time (s) | n | version |",
+            "|---" * 7 + "|",
         ]
         for robot, by_m in c[f.name].items():
             for method, pts in by_m.items():
-                for x, s, lo, hi, n, gt in pts:
+                for x, s, lo, hi, n, gt, v in pts:
                     g = "–" if gt is None else f"{gt:.2f}"
                     rate = f"{s:.3f} [{lo:.2f}, {hi:.2f}]"
-                    lines.append(f"| {robot} | {method} | {x:.3g} | {rate} | {g} | {n} |")
+                    ver = "+".join(v) + mixed_marker(v)
+                    lines.append(f"| {robot} | {method} | {x:.3g} | {rate} | {g} | {n} | {ver} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -153,13 +190,18 @@ def beyond_plots(c: dict, out: Path) -> list[Path]:
     return written
 
 
-def write_beyond(rows: list[dict], out: Path) -> dict:
-    """Write beyond.md and the success_vs_*.png plots into ``out`` when ``rows`` hold any
-    trial off the paper's protocol; returns the curves."""
+def write_beyond(rows: list[dict], out: Path) -> list[Path]:
+    """Write beyond.md and the success_vs_*.png plots into ``out`` when ``rows`` hold a
+    curve (:func:`curves`); returns the paths written."""
     c = curves(rows)
-    if c:
-        atomic_write_text(
-            out / "beyond.md", "# Beyond the paper's protocol\n\n" + beyond_markdown(c)
-        )
-        beyond_plots(c, out)
-    return c
+    if not c:
+        return []
+    md = out / "beyond.md"
+    head = (
+        "# Beyond the protocols\n\n"
+        f"Rows whose options depart from the `{DEFAULT_PROTOCOL}` protocol in one factor, "
+        "beside that protocol's rows; grasp time: the mean over successes (simulated s). "
+        f"Rows off their protocol's preset on no curve here: {off_curves(rows)}.\n\n"
+    )
+    atomic_write_text(md, head + beyond_markdown(c))
+    return [md, *beyond_plots(c, out)]

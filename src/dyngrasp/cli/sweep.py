@@ -125,11 +125,16 @@ def time_by_part(stats: dict) -> str:
 
 
 def cmd_report(a) -> None:
-    """Write the report of ``--db`` into ``--out``; prints Table I with --json."""
-    from dyngrasp.bench.report import report
+    """Write the report of ``--db`` into ``--out`` (a set of files per protocol, and
+    beyond.md); prints the files written, or Table I per protocol with --json."""
+    from dyngrasp.bench.report import write_report
 
-    table = report(a.db, a.out)
-    print_result(table, a.json, f"wrote {a.out}/table1.md, table1.csv, per_object.md, fig6.png")
+    table, written = write_report(a.db, a.out)
+    if written:
+        text = f"wrote into {a.out}: " + ", ".join(p.name for p in written)
+    else:
+        text = f"no rows of a protocol or factor study in {a.db}: nothing written"
+    print_result(table, a.json, text)
 
 
 def register(sub, robots: str, parts: list[str]) -> None:
@@ -194,7 +199,16 @@ def register(sub, robots: str, parts: list[str]) -> None:
 
 def register_report(sub) -> None:
     """Add ``report`` to the subcommands ``sub``."""
-    rp = sub.add_parser("report", help="Table I, per-object breakdown and Fig. 6 of a sweep")
+    rp = sub.add_parser(
+        "report",
+        help="Table I, per-object breakdown and Fig. 6 of a sweep, per protocol",
+        description="Per protocol P with rows: table1_P.md and .csv (Table I beside the "
+        "paper's, both grasp times, the methods' ordering, success by distance), "
+        "per_object_P.md, timing_P.md, fig6_P.png; and beyond.md with success_vs_*.png "
+        "from the rows whose options depart from their protocol's preset. --json prints "
+        "{protocol: {robot: {method: {scenario: {success, grasp_time_s, grasp_time_all_s, "
+        "n, version}}}}}.",
+    )
     rp.add_argument("--db", required=True, help="the sweep's SQLite database")
     rp.add_argument("--out", default="report", help="the report's directory; default report")
     add_json(rp)
