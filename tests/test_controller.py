@@ -752,3 +752,29 @@ def test_tracking_aims_where_the_horizon_rule_says(horizon):
         # far from the pre-grasp: 2 s past the latest observation
         assert ctrl.arrival_s is None
         assert aimed_y(goals[0]) == pytest.approx(_object(goals[0][0] + 2.0).position[1], abs=0.005)
+
+
+def test_cycle_parts_cover_the_cycle_and_only_the_parts_that_ran(approach):
+    """Each computing cycle records every part of ``CYCLE_PARTS``; they sum to no more
+    than the cycle; a tracking cycle spends nothing on the final approach, and the
+    approaching cycle nothing on the search, the retiming or the trajectory check."""
+    ctrl, _, log, k = approach
+    stats = ctrl.stats
+    assert len(stats.cycle_parts_ms) == len(stats.cycle_ms) == stats.num_cycles
+    for parts, total in zip(stats.cycle_parts_ms, stats.cycle_ms, strict=True):
+        assert tuple(parts) == controller_module.CYCLE_PARTS
+        assert all(v >= 0.0 for v in parts.values())
+        assert sum(parts.values()) <= total + 1e-6
+    *tracking, approaching = stats.cycle_parts_ms
+    assert all(p["approach"] == 0.0 and p["plan"] > 0.0 for p in tracking)
+    assert approaching["approach"] > 0.0
+    assert approaching["plan"] == approaching["retime"] == approaching["check"] == 0.0
+
+
+def test_a_cycle_without_a_reachable_grasp_plans_nothing():
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp(FAR)]))
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert ctrl.cycle(_at_home(0.0)).status is Status.NO_REACHABLE_GRASP
+    (parts,) = ctrl.stats.cycle_parts_ms
+    assert parts["ik"] > 0.0
+    assert parts["plan"] == parts["retime"] == parts["check"] == parts["approach"] == 0.0

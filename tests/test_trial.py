@@ -22,6 +22,8 @@ def _strip(d: dict) -> dict:
             "planner_ms_p99",
             "cycle_ms_p50",
             "cycle_ms_p99",
+            "cycle_ms_max",
+            "cycle_part_ms_p99",
         )
     }
 

@@ -439,12 +439,23 @@ def per_object_markdown(rows: list[dict]) -> str:
 
 def timing_markdown(rows: list[dict]) -> str:
     """Measured per-cycle wall times (ms) per robot and method: the median over trials of
-    each trial's p50, and the 99th percentile over trials of each trial's p99, for the
-    whole cycle and for the motion plan; with the versions that ran them."""
+    each trial's p50, the 99th percentile over trials of each trial's p99 and the
+    largest cycle, for the whole cycle and for the motion plan; then, per part of a cycle
+    (:data:`dyngrasp.pipeline.controller.CYCLE_PARTS`), the 99th percentile over trials
+    of each trial's part p99 (rows that carry it); with the versions that ran them."""
+    from dyngrasp.pipeline.controller import CYCLE_PARTS
+
     lines = [
-        "| robot | method | cycle p50 (ms) | cycle p99 (ms) | plan p50 (ms) | plan p99 (ms) "
-        "| trials | version |",
-        "|---" * 8 + "|",
+        "| robot | method | cycle p50 (ms) | cycle p99 (ms) | cycle max (ms) | plan p50 (ms) "
+        "| plan p99 (ms) | trials | version |",
+        "|---" * 9 + "|",
+    ]
+    parts = [
+        "",
+        "Per part of a cycle: p99 over trials of each trial's p99 (ms).",
+        "",
+        "| robot | method | " + " | ".join(CYCLE_PARTS) + " | trials |",
+        "|---" * (len(CYCLE_PARTS) + 3) + "|",
     ]
     groups: dict = defaultdict(list)
     for r in rows:
@@ -462,12 +473,21 @@ def timing_markdown(rows: list[dict]) -> str:
             method,
             stat("cycle_ms_p50", 50),
             stat("cycle_ms_p99", 99),
+            stat("cycle_ms_max", 100),
             stat("planner_ms_p50", 50),
             stat("planner_ms_p99", 99),
             str(len(rs)),
             "+".join(versions) + mixed_marker(versions),
         ]
         lines.append("| " + " | ".join(cells) + " |")
+        by_part = [r["cycle_part_ms_p99"] for r in rs if r.get("cycle_part_ms_p99")]
+        if by_part:
+            p99 = [
+                f"{np.percentile([b.get(k, 0.0) for b in by_part], 99):.1f}" for k in CYCLE_PARTS
+            ]
+            parts.append(f"| {robot} | {method} | " + " | ".join(p99) + f" | {len(by_part)} |")
+    if len(parts) > 5:
+        lines += parts
     return "\n".join(lines) + "\n"
 
 

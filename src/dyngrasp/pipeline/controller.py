@@ -110,6 +110,14 @@ class Command:
     done_at: float | None = None
 
 
+#: The parts of a cycle's wall time (:attr:`ControllerStats.cycle_parts_ms`): CANGRASP
+#: and the prediction; the grasp ranking; the IK of the ranked grasps; the rest of
+#: PICKGRASP (its collision checks); the path search with its shortcutting; the
+#: retiming; the timed trajectory's collision check against the moving target; and the
+#: final approach's planning (its IK and check).
+CYCLE_PARTS = ("predict", "rank", "ik", "pick", "plan", "retime", "check", "approach")
+
+
 @dataclass
 class ControllerStats:
     num_ik_calls: int = 0
@@ -122,6 +130,8 @@ class ControllerStats:
     grasp_time_s: float | None = None
     cycle_ms: list[float] = field(default_factory=list)
     plan_ms: list[float] = field(default_factory=list)
+    #: Per computing cycle, the wall time (ms) of each of :data:`CYCLE_PARTS`.
+    cycle_parts_ms: list[dict[str, float]] = field(default_factory=list)
 
 
 def joint_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -199,15 +209,26 @@ class DynamicGraspController:
         if not self.predictor.ready:
             return Command(compute_s=0.0, status=Status.WAITING)
         wall0 = time.perf_counter()
+        self._parts = dict.fromkeys(CYCLE_PARTS, 0.0)
         self.clock.start_cycle()
         self.stats.num_cycles += 1
-        cmd = self._plan_final_approach(arm) if self._can_grasp(arm) else None
+        can_grasp = self._can_grasp(arm)
+        self._lap("predict", wall0)
+        cmd = self._plan_final_approach(arm) if can_grasp else None
         if cmd is None:
             cmd = self._track(arm)
         self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
+        self.stats.cycle_parts_ms.append({k: 1e3 * v for k, v in self._parts.items()})
         key = cmd.status.value
         self.stats.statuses[key] = self.stats.statuses.get(key, 0) + 1
         return cmd
+
+    def _lap(self, part: str, since: float) -> float:
+        """Add the wall time since ``since`` (``time.perf_counter`` s) to this cycle's
+        ``part``; returns now."""
+        now = time.perf_counter()
+        self._parts[part] += now - since
+        return now
 
     def _horizon(self, arm: ArmState) -> float:
         if self.planned_pregrasp is None:
@@ -228,6 +249,7 @@ class DynamicGraspController:
         self.scene.set_pad(pad)
 
     def _track(self, arm: ArmState) -> Command:
+        t_predict = time.perf_counter()
         if self.cfg.horizon == "intercept" and self.arrival_s is not None:
             t_goal = max(arm.t, self.arrival_s) + self.cfg.intercept_lead_s
         elif self.cfg.estimate_now:
@@ -238,6 +260,7 @@ class DynamicGraspController:
             predicted = self.predictor.predict(self._horizon(arm))
         else:
             predicted = self.pose_at(t_goal)
+        self._lap("predict", t_predict)
         status, traj = self._track_to(arm, predicted)
         if traj is None:
             return Command(compute_s=self.clock.charged_s, status=status)
@@ -262,6 +285,7 @@ class DynamicGraspController:
         extra = self.cfg.more_grasps
         size = FILTER_SIZE * (1 + extra)
         ranked = np.asarray(self.ranker.rank(self.grasps, predicted, velocity, self.rng, size))
+        self._lap("rank", t_rank)
         if self.ranker.charged or self.cfg.rank_charge == "every":
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = None
@@ -316,6 +340,7 @@ class DynamicGraspController:
                 self._ik_failed_at[k] = t_now
         self.stats.num_ik_calls += len(targets)
         self.clock.charge("ik", time.perf_counter() - t_ik, count=len(targets))
+        t_pick = self._lap("ik", t_ik)
         self._place_scene(pose)
         both = self.cfg.pick_cost == "both"
         best = None
@@ -343,6 +368,7 @@ class DynamicGraspController:
                 ):
                     best = (cost, int(idx[k]), q_pre, q_g)
                     break
+        self._lap("pick", t_pick)
         return None if best is None else best[1:]
 
     def _nearest_first(self, sols: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -364,13 +390,16 @@ class DynamicGraspController:
         q0, v0 = self.trajectory.sample(t_apply)
         seed = self.previous_path if self.cfg.seeding else None
         result = self.planner.plan(q0, goal, seed)
+        t_part = self._lap("plan", t_plan)
         traj = None
         status = Status.PLAN_FAILED
         if result.path is not None:
             traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
+            t_part = self._lap("retime", t_part)
             status = Status.TRACKING
             if not self._trajectory_free(traj) or not self._rest_free(traj):
                 traj, status = None, Status.PATH_BLOCKED
+            self._lap("check", t_part)
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
         if traj is not None:
@@ -441,9 +470,13 @@ class DynamicGraspController:
     def _plan_final_approach(self, arm: ArmState) -> Command | None:
         """The final approach of :attr:`ControllerConfig.final_approach`, or None where
         its IK or its collision check fails (tracking goes on)."""
+        t0 = time.perf_counter()
         if self.cfg.final_approach == "joint-linear":
-            return self._joint_linear_approach(arm)
-        return self._following_approach(arm)
+            cmd = self._joint_linear_approach(arm)
+        else:
+            cmd = self._following_approach(arm)
+        self._lap("approach", t0)
+        return cmd
 
     def _commit(self, arm: ArmState, traj: JointTrajectory, close_at: float) -> Command:
         """The final approach ``traj`` committed: close at ``close_at``, judge after the

@@ -27,6 +27,11 @@ class TrialResult:
     cycle_ms_p50: float | None
     cycle_ms_p99: float | None
     wall_s: float
+    #: The longest cycle (ms of wall time); None without a computing cycle.
+    cycle_ms_max: float | None = None
+    #: Per part of a cycle (:data:`dyngrasp.pipeline.controller.CYCLE_PARTS`), the 99th
+    #: percentile over the trial's cycles (ms); None without a computing cycle.
+    cycle_part_ms_p99: dict[str, float] | None = None
     #: Wall time (s) by part of the trial (:data:`dyngrasp.pipeline.trial.TIMING_PARTS`);
     #: None for a trial that did not run.
     timing_s: dict[str, float] | None = None

@@ -51,6 +51,13 @@ def _percentile(x: list[float], q: float) -> float | None:
     return float(np.percentile(x, q)) if x else None
 
 
+def _part_percentiles(cycles: list[dict[str, float]], q: float) -> dict[str, float] | None:
+    """Per cycle part, the ``q``-th percentile (ms) over ``cycles``; None for no cycle."""
+    if not cycles:
+        return None
+    return {k: round(float(np.percentile([c[k] for c in cycles], q)), 3) for k in cycles[0]}
+
+
 #: The parts of a trial's wall time (``TrialResult.timing_s``): building the world, the
 #: planning scene and the controller; the pose sensor; the controller's observe and cycle
 #: calls; sampling the trajectory and commanding the arm and hand; moving the pad along
@@ -113,6 +120,8 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
         cycle_ms_p50=_percentile(s.cycle_ms, 50),
         cycle_ms_p99=_percentile(s.cycle_ms, 99),
         wall_s=round(wall_s, 3),
+        cycle_ms_max=max(s.cycle_ms) if s.cycle_ms else None,
+        cycle_part_ms_p99=_part_percentiles(s.cycle_parts_ms, 99),
         timing_s={k: round(v, 4) for k, v in parts.items()},
     )
 
