@@ -343,17 +343,22 @@ class DynamicGraspController:
         t_pick = self._lap("ik", t_ik)
         self._place_scene(pose)
         both = self.cfg.pick_cost == "both"
+        # every grasp's pre-grasp solutions, nearest the arm first, checked in one batch
+        cands = [
+            (k, self._nearest_first(sols[k], q_now), sols[n + k])
+            for k in range(n)
+            if len(sols[k]) and len(sols[n + k])
+        ]
+        free_pre = self.scene.free(np.concatenate([c[1] for c in cands])) if cands else []
         best = None
-        for k in range(n):
-            pre, grs = sols[k], sols[n + k]
-            if len(pre) == 0 or len(grs) == 0:
-                continue
-            pre = self._nearest_first(pre, q_now)
-            for q_pre in pre:
+        start = 0
+        for k, pre, grs in cands:
+            flags, start = free_pre[start : start + len(pre)], start + len(pre)
+            for q_pre, pre_free in zip(pre, flags, strict=True):
                 cost = float(joint_distance(q_pre, q_now))
                 if best is not None and cost >= best[0]:
                     break
-                if not self.scene.free(q_pre)[0]:
+                if not pre_free:
                     continue
                 q_g = self._nearest_first(grs, q_pre)[0]
                 if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
