@@ -201,6 +201,12 @@ class DynamicGraspController:
         """The predicted object pose at absolute time ``t``."""
         return self.predictor.predict(max(0.0, t - self.predictor.last_time))
 
+    def poses_at(self, times: np.ndarray) -> list[Pose]:
+        """The predicted object poses at absolute times ``times`` (s), in one prediction
+        (each the same as :meth:`pose_at`'s)."""
+        horizons = np.maximum(0.0, np.asarray(times, float) - self.predictor.last_time)
+        return [Pose.from_list(row) for row in self.predictor.predict_many(horizons)]
+
     # ------------------------------------------------------------------ the loop
     def cycle(self, arm: ArmState) -> Command:
         """One iteration of Algorithm 1 at time ``arm.t``."""
@@ -418,8 +424,9 @@ class DynamicGraspController:
             return True
         q_end = traj.positions[-1]
         n = max(1, int(np.ceil(self.cfg.hold_check_s / self.cfg.waypoint_dt_s)))
-        for t in traj.end_time + np.linspace(0.0, self.cfg.hold_check_s, n + 1)[1:]:
-            self._place_scene(self.pose_at(t))
+        times = traj.end_time + np.linspace(0.0, self.cfg.hold_check_s, n + 1)[1:]
+        for pose in self.poses_at(times):
+            self._place_scene(pose)
             if not self.scene.free(q_end)[0]:
                 return False
         return True
@@ -436,8 +443,8 @@ class DynamicGraspController:
         travelled = np.concatenate([[0.0], np.cumsum(step)])
         marks = np.unique(np.searchsorted(travelled, np.arange(0.0, travelled[-1], EDGE_STEP_RAD)))
         marks = np.append(marks, len(q) - 1)
-        for k in marks:
-            self._place_scene(self.pose_at(traj.t0 + k * traj.dt))
+        for k, pose in zip(marks, self.poses_at(traj.t0 + marks * traj.dt), strict=True):
+            self._place_scene(pose)
             if not self.scene.free(q[k], ignore_target=ignore_target)[0]:
                 return False
         return True
