@@ -299,12 +299,9 @@ def solve_ik(
         else:
             rand = np.broadcast_to(random, (len(t), *random.shape))
             q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
-        sols = []
-        for i in range(t.shape[0]):
-            qi = q[i][ok[i]]
-            if ref is not None:
-                qi = nearest_equivalent(spec, qi, ref)
-            sols.append(_distinct(spec, qi, tol=1e-3))
+        if ref is not None:
+            q = nearest_equivalent(spec, q, ref)
+        sols = [_distinct(spec, q[i][ok[i]], tol=1e-3) for i in range(t.shape[0])]
     if ref is not None:
         sols = [s[np.argsort(np.linalg.norm(s - ref, axis=-1), kind="stable")] for s in sols]
     return sols
