@@ -177,3 +177,36 @@ def test_moving_the_target_moves_its_primitives(robot):
             assert scene.status(home)[0] < 1
     finally:
         scene.close()
+
+
+@pytest.mark.parametrize(("robot", "kind"), [("ur5", "mesh"), ("mico", "primitive")])
+def test_free_moving_agrees_with_placing_and_checking_one_at_a_time(robot, kind):
+    """The batched check of a moving target and pad gives every configuration the verdict
+    of placing them and checking that configuration alone, the sphere filter deciding
+    most and the exact check the rest."""
+    from dyngrasp.motions import sample_task
+    from dyngrasp.planning.scene import scene_for_task
+
+    spec = get_robot(robot)
+    scene = scene_for_task(sample_task(robot, "obstacles", "mustard_bottle", 0, 0), spec)
+    scene.object_kind = kind
+    rng = np.random.default_rng(3)
+    n = 60
+    q = spec.home + rng.normal(0.0, 0.6, (n, spec.dof))
+    centre = np.array([0.45, 0.0, 0.12]) if robot == "ur5" else np.array([0.3, 0.0, 0.1])
+    poses = [
+        Pose(tuple(centre + rng.normal(0.0, 0.12, 3)), tuple(yaw_quat(rng.uniform(-3, 3))))
+        for _ in range(n)
+    ]
+    pads = np.array([x.position for x in poses]) - [0.0, 0.0, 0.1]
+    scene.set_target("mustard_bottle", poses[0])
+    for ignore in (False, True):
+        batched = scene.free_moving(q, "mustard_bottle", poses, pads, ignore_target=ignore)
+        single = []
+        for x, pose, pad in zip(q, poses, pads, strict=True):
+            scene.set_target("mustard_bottle", pose)
+            scene.set_pad(pad)
+            single.append(scene.free(x, ignore_target=ignore)[0])
+        np.testing.assert_array_equal(batched, single)
+        assert 0 < batched.sum() < n  # the case has both verdicts
+    scene.close()

@@ -250,9 +250,20 @@ class DynamicGraspController:
     def _place_scene(self, pose: Pose) -> None:
         """Put the target and the pad of the planning scene at the object pose ``pose``."""
         self.scene.set_target(self.object_name, pose)
-        pad = np.array(pose.position, float)
-        pad[2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
-        self.scene.set_pad(pad)
+        self.scene.set_pad(self._pads([pose])[0])
+
+    def _pads(self, poses: list[Pose]) -> np.ndarray:
+        """The pad centres (N, 3) (m) under the object at ``poses``."""
+        pads = np.array([x.position for x in poses], float).reshape(-1, 3)
+        pads[:, 2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
+        return pads
+
+    def _free_moving(self, q: np.ndarray, poses: list[Pose], ignore_target: bool = False):
+        """Collision-free flags of configurations ``q`` (N, dof), each with the target and
+        pad at the object pose of the same index."""
+        return self.scene.free_moving(
+            q, self.object_name, poses, self._pads(poses), ignore_target=ignore_target
+        )
 
     def _track(self, arm: ArmState) -> Command:
         t_predict = time.perf_counter()
@@ -425,11 +436,7 @@ class DynamicGraspController:
         q_end = traj.positions[-1]
         n = max(1, int(np.ceil(self.cfg.hold_check_s / self.cfg.waypoint_dt_s)))
         times = traj.end_time + np.linspace(0.0, self.cfg.hold_check_s, n + 1)[1:]
-        for pose in self.poses_at(times):
-            self._place_scene(pose)
-            if not self.scene.free(q_end)[0]:
-                return False
-        return True
+        return bool(self._free_moving(np.tile(q_end, (n, 1)), self.poses_at(times)).all())
 
     def _trajectory_free(self, traj: JointTrajectory, ignore_target: bool = False) -> bool:
         """Is the timed trajectory collision-free against the *moving* target and pad?
@@ -443,11 +450,8 @@ class DynamicGraspController:
         travelled = np.concatenate([[0.0], np.cumsum(step)])
         marks = np.unique(np.searchsorted(travelled, np.arange(0.0, travelled[-1], EDGE_STEP_RAD)))
         marks = np.append(marks, len(q) - 1)
-        for k, pose in zip(marks, self.poses_at(traj.t0 + marks * traj.dt), strict=True):
-            self._place_scene(pose)
-            if not self.scene.free(q[k], ignore_target=ignore_target)[0]:
-                return False
-        return True
+        poses = self.poses_at(traj.t0 + marks * traj.dt)
+        return bool(self._free_moving(q[marks], poses, ignore_target).all())
 
     # ------------------------------------------------------------------ grasping
     def _can_grasp(self, arm: ArmState) -> bool:

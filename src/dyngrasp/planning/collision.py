@@ -66,6 +66,27 @@ class CollisionChecker(ABC):
         self.checks += len(q)
         return out
 
+    def free_moving(
+        self,
+        q: np.ndarray,
+        name: str,
+        poses: list[Pose],
+        pads: np.ndarray,
+        ignore_target: bool = False,
+    ) -> np.ndarray:
+        """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
+        checked with the target ``name`` at ``poses[k]`` and the pad centre at
+        ``pads[k]`` (m, (N, 3)), as the target moves along a timed trajectory; the target
+        and pad are left at the last pose. Here one placement and check at a time (a
+        checker with a faster test overrides it)."""
+        q = np.atleast_2d(q)
+        out = np.empty(len(q), bool)
+        for k, (x, pose, pad) in enumerate(zip(q, poses, pads, strict=True)):
+            self.set_target(name, pose)
+            self.set_pad(np.asarray(pad, float))
+            out[k] = self.free(x, ignore_target)[0]
+        return out
+
     def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof) at :attr:`margin`:
         each decided by :meth:`_exact_free` (a checker with a faster test overrides it)."""

@@ -230,43 +230,95 @@ class PlanningScene(CollisionChecker):
             self._target_name = name
         if pose is None:
             pose = Pose((0.0, 0.0, -10.0))
+        self._place_target_body(pose)
+        boxes, cyls = self._primitive_rows(
+            name, np.array([pose.position], float), np.array([pose.quat], float), 0.0
+        )
+        self._world.replace_group(_TARGET, boxes[0], cyls[0])
+
+    def _place_target_body(self, pose: Pose) -> None:
         p.resetBasePositionAndOrientation(
             self.target, list(pose.position), list(pose.quat), physicsClientId=self.client
         )
-        self._world.replace_group(_TARGET, *self._primitive_rows(name, pose, 0.0))
 
-    def _primitive_rows(self, name: str, pose: Pose, grow: float):
-        """The object's primitive parts (a mesh object: its bounding box) at ``pose``,
-        grown by ``grow`` (m) on every side as the exact check's bodies are: packed rows
-        (boxes (k, 16), cylinders (m, 9)) of the sphere filter's world."""
-        rot = quat_to_matrix(np.asarray(pose.quat, float))
-        pos = np.asarray(pose.position, float)
+    def _primitive_rows(self, name: str, position: np.ndarray, quat: np.ndarray, grow: float):
+        """The object's primitive parts (a mesh object: its bounding box) at each of N
+        poses (``position`` (N, 3) m, ``quat`` (N, 4) xyzw), grown by ``grow`` (m) on every
+        side as the exact check's bodies are: packed rows (boxes (N, k, 16), cylinders
+        (N, m, 9)) of the sphere filter's world."""
+        rot = quat_to_matrix(quat)
+        n = len(position)
+
+        def placed(offset) -> np.ndarray:
+            return position + (rot * np.asarray(offset, float)[None, None, :]).sum(axis=-1)
+
+        def box(centre, half) -> np.ndarray:
+            half = np.broadcast_to(half, (n, 3))
+            return np.concatenate([centre, rot.reshape(n, 9), half, np.zeros((n, 1))], axis=1)
+
         boxes, cyls = [], []
         if self.object_kind != "primitive":
             m = object_model(name, self.object_kind)
             lo, hi = np.array(m.lower), np.array(m.upper)
-            centre = pos + rot @ (0.5 * (lo + hi))
-            boxes.append(WorldPrimitives.box_row(centre, rot, 0.5 * (hi - lo) + grow, 0.0))
+            boxes.append(box(placed(0.5 * (lo + hi)), 0.5 * (hi - lo) + grow))
         else:
             for part in get_object(name).parts:
-                centre = pos + rot @ np.asarray(part.offset, float)
+                centre = placed(part.offset)
                 if part.kind == "box":
-                    half = 0.5 * np.asarray(part.size) + grow
-                    boxes.append(WorldPrimitives.box_row(centre, rot, half, 0.0))
+                    boxes.append(box(centre, 0.5 * np.asarray(part.size) + grow))
                 else:
                     radius, height = part.size
-                    cyls.append(
-                        WorldPrimitives.cylinder_row(
-                            centre, rot[:, 2], radius + grow, 0.5 * height + grow, 0.0
-                        )
-                    )
-        return np.reshape(boxes, (-1, 16)), np.reshape(cyls, (-1, 9))
+                    sizes = np.tile([radius + grow, 0.5 * height + grow, 0.0], (n, 1))
+                    cyls.append(np.concatenate([centre, rot[:, :, 2], sizes], axis=1))
+        boxes = np.stack(boxes, axis=1) if boxes else np.zeros((n, 0, 16))
+        cyls = np.stack(cyls, axis=1) if cyls else np.zeros((n, 0, 9))
+        return boxes, cyls
+
+    def free_moving(
+        self,
+        q: np.ndarray,
+        name: str,
+        poses: list[Pose],
+        pads: np.ndarray,
+        ignore_target: bool = False,
+    ) -> np.ndarray:
+        """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
+        with the target ``name`` at ``poses[k]`` and the pad centre at ``pads[k]`` (m):
+        the sphere filter's verdicts per configuration, the exact check where it cannot
+        decide. The target and pad are left at the last pose."""
+        q = np.atleast_2d(np.asarray(q, float))
+        pads = np.asarray(pads, float).reshape(-1, 3)
+        if self.target is None or self._target_name != name or self.spheres is None:
+            return super().free_moving(q, name, poses, pads, ignore_target)
+        position = np.array([x.position for x in poses], float)
+        quat = np.array([x.quat for x in poses], float)
+        boxes, cyls = self._primitive_rows(name, position, quat, 0.0)
+        out = np.empty(len(q), bool)
+        for k in range(len(q)):
+            self._world.replace_group(_TARGET, boxes[k], cyls[k])
+            self._world.move_box(_PAD, pads[k])
+            verdict = self.status(q[k : k + 1], ignore_target)[0]
+            if verdict == 0:
+                self._place_target_body(poses[k])
+                self._place_pad_body(pads[k])
+                out[k] = self._exact_free(q[k], ignore_target)
+            else:
+                out[k] = verdict > 0
+        self.checks += len(q)
+        if len(q):
+            self._place_target_body(poses[-1])
+            self._place_pad_body(pads[-1])
+        return out
 
     def set_pad(self, position: np.ndarray | None) -> None:
         """Place the pad centre at ``position`` (m); None removes it."""
         pos = [0.0, 0.0, -10.0] if position is None else list(map(float, position))
-        p.resetBasePositionAndOrientation(self.pad, pos, [0, 0, 0, 1], physicsClientId=self.client)
+        self._place_pad_body(pos)
         self._world.move_box(_PAD, np.array(pos))
+
+    def _place_pad_body(self, position) -> None:
+        pos = list(map(float, position))
+        p.resetBasePositionAndOrientation(self.pad, pos, [0, 0, 0, 1], physicsClientId=self.client)
 
     def _grown_body(self, pose: Pose, parts: list[tuple[str, tuple, tuple]]) -> int:
         """A fixed body of primitive ``parts`` (kind, size, offset in the body frame; box
@@ -311,7 +363,13 @@ class PlanningScene(CollisionChecker):
             self.statics.append(self._grown_body(pose, parts))
         else:
             self.statics.append(self._load(name, pose))
-        self._world.add_rows(_STATIC, *self._primitive_rows(name, pose, self.static_clearance_m))
+        boxes, cyls = self._primitive_rows(
+            name,
+            np.array([pose.position], float),
+            np.array([pose.quat], float),
+            self.static_clearance_m,
+        )
+        self._world.add_rows(_STATIC, boxes[0], cyls[0])
 
     def add_box(self, centre, quat, size) -> None:
         """A fixed box (the slab): centre (m), quaternion xyzw, full size (m)."""
