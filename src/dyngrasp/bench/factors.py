@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.bench.report import mixed_marker, summarise
-from dyngrasp.files import atomic_write_text
+from dyngrasp.files import atomic_write, atomic_write_text
 from dyngrasp.options import PROTOCOLS, defaults, departures, option, preset, protocol_of
 
 DEFAULT_PROTOCOL: str = option("protocol").default
@@ -182,10 +182,11 @@ def beyond_plots(c: dict, out: Path) -> list[Path]:
         ax.legend(fontsize=8)
         fig.tight_layout()
         png = out / f"success_vs_{f.name}.png"
-        tmp = png.with_name(f".{png.name}.tmp.png")
-        fig.savefig(tmp, dpi=110)
-        plt.close(fig)
-        tmp.replace(png)
+        try:
+            save = fig.savefig
+            atomic_write(png, lambda tmp, save=save: save(tmp, dpi=110, format="png"), ".tmp.png")
+        finally:
+            plt.close(fig)
         written.append(png)
     return written
 

@@ -37,7 +37,7 @@ import numpy as np
 from dyngrasp.bench.paper import METHOD_LABELS, METHODS, PAPER_TABLE1, SCENARIOS
 from dyngrasp.bench.store import ResultStore
 from dyngrasp.errors import DyngraspError
-from dyngrasp.files import atomic_write_text
+from dyngrasp.files import atomic_write, atomic_write_text
 from dyngrasp.options import PROTOCOLS, protocol_of
 
 Z95 = 1.959963984540054
@@ -497,10 +497,10 @@ def fig6(rows: list[dict], png: Path, bins: int = 5, protocol: str | None = None
         if ax.lines:
             ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = png.with_name(f".{png.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(png)
+    try:
+        atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), ".tmp.png")
+    finally:
+        plt.close(fig)
 
 
 def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> list[Path]:

@@ -18,6 +18,8 @@ and :mod:`~dyngrasp.cli.common`, what they share. Trial-option flags come from
 from __future__ import annotations
 
 import argparse
+import json
+import sqlite3
 import sys
 
 from dyngrasp.cli import build, catalog, parts, show, sweep, tasks, trial
@@ -61,8 +63,37 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _paths(args: argparse.Namespace) -> str:
+    """The files a command's flags name (``--db``, ``--out``, ...), for an error that
+    does not name its own."""
+    flags = ("db", "task_file", "out", "video", "gif", "png", "plot")
+    given = [f"--{f.replace('_', '-')} {getattr(args, f)}" for f in flags if getattr(args, f, None)]
+    return ", ".join(given) or "its files"
+
+
+def failure_message(e: BaseException, args: argparse.Namespace) -> str:
+    """One line for an error of the system or of a file's contents that reached the
+    command line: what failed, on which file, and what to do."""
+    if isinstance(e, OSError):
+        where = e.filename or _paths(args)
+        reason = e.strerror or type(e).__name__
+        return f"{where}: {reason} (check the path exists, is the right kind and is writable)"
+    if isinstance(e, sqlite3.Error):
+        db = getattr(args, "db", None) or _paths(args)
+        return f"{db}: SQLite error: {e} (give an intact dyngrasp results database)"
+    if isinstance(e, json.JSONDecodeError):
+        return f"{_paths(args)}: not valid JSON ({e.msg}, line {e.lineno}): fix or regenerate it"
+    if isinstance(e, UnicodeError):
+        return f"{_paths(args)}: not UTF-8 text ({e}): give a text file"
+    return f"{_paths(args)}: input nested too deeply to read: give a flat file"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the command of ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run the command of ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Bad input (DyngraspError) and the failures of the system or of an input file's
+    contents (OSError, SQLite, JSON, Unicode, recursion) are one line on stderr and exit
+    code 2."""
     import dyngrasp.bullet  # noqa: F401  (imports PyBullet quietly: stdout stays JSON)
 
     args = build_parser().parse_args(argv)
@@ -77,4 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         sys.stderr.close()
         return 1
+    except (OSError, sqlite3.Error, ValueError, RecursionError) as e:
+        if isinstance(e, ValueError) and not isinstance(e, json.JSONDecodeError | UnicodeError):
+            raise
+        message = " ".join(failure_message(e, args).split())
+        sys.stderr.write(f"dyngrasp: error: {message}\n")
+        return 2
     return 0

@@ -196,13 +196,50 @@ def scenarios_arg(text: str) -> list[str]:
     return names_arg(text, scenario_names(), "scenario")
 
 
-def check_writable(path: str) -> None:
-    """DyngraspError unless ``path``'s directory exists and is writable."""
-    d = Path(path).expanduser().resolve().parent
+def check_writable(path: str, flag: str = "--out") -> None:
+    """DyngraspError unless the file ``path`` (given with ``flag``) can be written: not
+    a directory, not an existing file that cannot be written, in an existing writable
+    directory. Checked before any work starts, so nothing runs for an output that would
+    fail at the end."""
+    p = Path(path).expanduser()
+    if p.is_dir():
+        raise DyngraspError(f"cannot write {flag} {path}: it is a directory (give a file name)")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise DyngraspError(f"cannot write {flag} {path}: the file is not writable")
+    d = p.resolve().parent
     if not d.is_dir():
-        raise DyngraspError(f"cannot write {path}: directory {d} does not exist")
+        raise DyngraspError(f"cannot write {flag} {path}: directory {d} does not exist")
     if not os.access(d, os.W_OK):
-        raise DyngraspError(f"cannot write {path}: directory {d} is not writable")
+        raise DyngraspError(f"cannot write {flag} {path}: directory {d} is not writable")
+
+
+def check_out_dir(path: str, flag: str = "--out") -> None:
+    """DyngraspError unless ``path`` (given with ``flag``) is a writable directory or can
+    be created as one: every existing part of it must be a directory, and the nearest
+    existing one writable."""
+    p = Path(path).expanduser().resolve()
+    probe = p
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise DyngraspError(
+            f"cannot write into {flag} {path}: {probe} is a file, not a directory "
+            "(give a directory)"
+        )
+    if not os.access(probe, os.W_OK):
+        raise DyngraspError(f"cannot write into {flag} {path}: {probe} is not writable")
+
+
+def check_readable(path: str, flag: str, what: str) -> None:
+    """DyngraspError unless ``path`` (given with ``flag``) is an existing regular file
+    that can be read; ``what`` names it (``"task file"``)."""
+    p = Path(path).expanduser()
+    if not p.exists():
+        raise DyngraspError(f"{flag} {path}: no such {what}")
+    if not p.is_file():
+        raise DyngraspError(f"{flag} {path}: not a file (give a {what})")
+    if not os.access(p, os.R_OK):
+        raise DyngraspError(f"{flag} {path}: the {what} is not readable")
 
 
 # ---------------------------------------------------------------------------- artifacts

@@ -41,7 +41,7 @@ def cmd_prediction(a) -> None:
     from dyngrasp.prediction.bench import bench_prediction
 
     if a.png:
-        check_writable(a.png)
+        check_writable(a.png, "--png")
     print_result(bench_prediction(noise_mm=a.noise_mm, png=a.png, seed=a.seed), True)
 
 

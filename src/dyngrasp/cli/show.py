@@ -14,7 +14,7 @@ def cmd_grasps_show(a) -> None:
     robot_arg(a.robot)
     get_object(a.object)
     if a.png:
-        check_writable(a.png)
+        check_writable(a.png, "--png")
     info = grasps_show(a.robot, a.object, png=a.png)
     text = f"{info['count']} grasps of {a.object} for {a.robot}" + (
         f", drawn in {a.png}" if a.png else ""
@@ -28,7 +28,7 @@ def cmd_reachability_plot(a) -> None:
     from dyngrasp.reachability.plot import plot_reachability
 
     robot_arg(a.robot)
-    check_writable(a.png)
+    check_writable(a.png, "--png")
     plot_reachability(a.robot, a.png)
     print_result({"png": a.png}, a.json, a.png)
 

@@ -16,6 +16,8 @@ from dyngrasp.cli.common import (
     MAX_COUNT,
     add_json,
     add_trial_options,
+    check_out_dir,
+    check_readable,
     check_writable,
     count,
     method_needs,
@@ -53,7 +55,9 @@ def cmd_sweep(a) -> None:
     from dyngrasp.bench.runner import build_grid, run_sweep
     from dyngrasp.pipeline.methods import TABLE1_METHODS
 
-    check_writable(a.db)
+    check_writable(a.db, "--db")
+    if a.task_file:
+        check_readable(a.task_file, "--task-file", "task file")
     methods = names_arg(a.method, METHOD.names(), "method", TABLE1_METHODS)
     objects = objects_arg(a.object)
     scenarios = scenarios_arg(a.scenario)
@@ -129,6 +133,8 @@ def cmd_report(a) -> None:
     beyond.md); prints the files written, or Table I per protocol with --json."""
     from dyngrasp.bench.report import write_report
 
+    check_readable(a.db, "--db", "results database")
+    check_out_dir(a.out)
     table, written = write_report(a.db, a.out)
     if written:
         text = f"wrote into {a.out}: " + ", ".join(p.name for p in written)

@@ -24,7 +24,7 @@ def cmd_tasks(a) -> None:
     objs = objects_arg(a.object)
     check_writable(a.out)
     if a.plot:
-        check_writable(a.plot)
+        check_writable(a.plot, "--plot")
     values = option_values(a)
     tasks = sample_tasks(
         a.robot, a.scenario, objs, a.n, a.seed, values["speed_scale"], values["task_layout"]

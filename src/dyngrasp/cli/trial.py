@@ -16,6 +16,8 @@ from dyngrasp.cli.common import (
     MAX_COUNT,
     add_json,
     add_trial_options,
+    check_out_dir,
+    check_readable,
     check_writable,
     index,
     option_values,
@@ -32,6 +34,7 @@ def task_from_args(a):
     from dyngrasp.motions import read_tasks, sample_task
 
     if getattr(a, "task_file", None):
+        check_readable(a.task_file, "--task-file", "task file")
         tasks = read_tasks(a.task_file)
         if not a.task_index < len(tasks):
             raise DyngraspError(
@@ -62,7 +65,7 @@ def cmd_run(a) -> None:
     from dyngrasp.pipeline.trial import run_trial
 
     if a.video:
-        check_writable(a.video)
+        check_writable(a.video, "--video")
     from dyngrasp.options import id_options
 
     task = task_from_args(a)
@@ -75,8 +78,9 @@ def cmd_demo(a) -> None:
     """One UR5 linear trial: ``demo.mp4`` and ``demo.json`` in ``--out``, a summary printed."""
     from dyngrasp.pipeline.trial import run_trial, write_result
 
+    check_out_dir(a.out)
     if a.gif:
-        check_writable(a.gif)
+        check_writable(a.gif, "--gif")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     task = task_from_args(a)

@@ -312,6 +312,10 @@ def read_tasks(path: str | os.PathLike[str]) -> list[Task]:
                 f"{path}:{lineno}: not valid JSON ({e.msg}, column {e.colno}): each line "
                 "must be one JSON object"
             ) from None
+        except RecursionError:
+            raise DyngraspError(
+                f"{path}:{lineno}: JSON nested too deeply: each line must be one flat task object"
+            ) from None
         try:
             tasks.append(Task.from_dict(d))
         except DyngraspError as e:
@@ -331,11 +335,6 @@ def write_tasks(path: str | os.PathLike[str], tasks: list[Task]) -> None:
     try:
         atomic_write_text(path, "".join(lines))
     except OSError as e:
-        for leftover in path.parent.glob(f".{path.name}.{os.getpid()}.tmp"):
-            try:
-                leftover.unlink()
-            except OSError:
-                pass
         raise DyngraspError(
             f"cannot write task file {path}: {e.strerror or e} (choose a writable path)"
         ) from None

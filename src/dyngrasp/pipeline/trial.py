@@ -86,6 +86,11 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
         ctrl = _controller(task, robot, method, opts, world, scene)
         parts["setup"] = time.perf_counter() - wall0
         success, reason = _drive(world, ctrl, task, opts, recorder, parts)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+            recorder = None
+        raise
     finally:
         t_close = time.perf_counter()
         if recorder is not None:

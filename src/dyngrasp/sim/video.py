@@ -8,6 +8,7 @@ import numpy as np
 
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.errors import DyngraspError
+from dyngrasp.files import atomic_write
 
 FPS = 30
 
@@ -67,10 +68,23 @@ class VideoRecorder:
         self.frames += 1
 
     def close(self) -> Path:
-        """Finish the file (renamed into place only when complete)."""
-        self.writer.close()
-        self.tmp.replace(self.path)
+        """Finish the file (renamed into place only when complete; the temporary file
+        removed if that fails)."""
+        try:
+            self.writer.close()
+            self.tmp.replace(self.path)
+        except BaseException:
+            self.tmp.unlink(missing_ok=True)
+            raise
         return self.path
+
+    def abort(self) -> None:
+        """Drop the video: close the writer and remove the temporary file (a trial that
+        raised leaves no file behind)."""
+        try:
+            self.writer.close()
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
 def mp4_to_gif(mp4: str | Path, gif: str | Path, every: int = 3, size: int = 2) -> Path:
@@ -81,7 +95,7 @@ def mp4_to_gif(mp4: str | Path, gif: str | Path, every: int = 3, size: int = 2) 
         f[::size, ::size] for i, f in enumerate(imageio.get_reader(str(mp4))) if i % every == 0
     ]
     gif = Path(gif)
-    tmp = gif.with_name(f".{gif.name}.tmp.gif")
-    imageio.mimsave(str(tmp), frames, duration=every / FPS, loop=0)
-    tmp.replace(gif)
+    atomic_write(
+        gif, lambda tmp: imageio.mimsave(str(tmp), frames, duration=every / FPS, loop=0), ".gif"
+    )
     return gif
