@@ -79,7 +79,9 @@ def test_bench_is_the_sweep_and_bench_part_its_own_command():
     from dyngrasp.cli import parts, sweep
 
     a = build_parser().parse_args(["bench", "--robot", "ur5", "--scenario", "linear"])
-    assert a.fn is sweep.cmd_sweep and a.trials == 100
+    assert (
+        a.fn is sweep.cmd_sweep and a.trials is None
+    )  # DEFAULT_TRIALS, or every line of --task-file
     a = build_parser().parse_args(["bench", "planning", "--robot", "mico", "--problems", "100"])
     assert a.fn is parts.cmd_planning and (a.robot, a.problems) == ("mico", 100)
     assert not hasattr(a, "trials") and not hasattr(a, "predictor")
@@ -312,11 +314,20 @@ def _sweep_argv(tmp_path, *more: str) -> list[str]:
     return ["bench", "--trials", "1", "--object", "cube", "--db", str(tmp_path / "r.sqlite"), *more]
 
 
-def test_sweep_robot_all_without_artifacts_is_every_robot(tmp_path, monkeypatch, capsys):
+def test_sweep_robot_all_without_artifacts_is_every_robot_trials_can_run(
+    tmp_path, monkeypatch, capsys
+):
+    from dyngrasp.cli.common import unsimulable
+
+    runnable = [r for r in robot_names() if not unsimulable(r)]
     got = _no_sweep(monkeypatch)
     assert main(_sweep_argv(tmp_path, "--robot", "all", "--method", "simple", "--json")) == 0
-    assert [s.task["robot"] for s in got["grid"]] == robot_names()
-    assert json.loads(capsys.readouterr().out)["total"] == len(robot_names())
+    assert [s.task["robot"] for s in got["grid"]] == runnable
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["total"] == len(runnable)
+    assert all(
+        f"{r}, which lacks a collision model" in cap.err for r in robot_names() if r not in runnable
+    )
 
 
 def test_sweep_robot_all_names_the_robots_lacking_artifacts(tmp_path, monkeypatch, capsys):

@@ -84,8 +84,8 @@ def test_file_round_trip(tmp_path):
 
 
 def test_int_and_float_coercion():
-    task = Task.from_dict(task_dict(speed_mps=1, distance_m=1, theta_deg=0))
-    assert isinstance(task.speed_mps, float) and isinstance(task.theta_deg, float)
+    task = Task.from_dict(task_dict(length_m=1, distance_m=1, theta_deg=0))
+    assert isinstance(task.length_m, float) and isinstance(task.theta_deg, float)
     assert Task.from_dict(task.to_dict()) == task
 
 
@@ -95,14 +95,14 @@ def test_int_and_float_coercion():
         (dict(robot="kuka"), r"'robot' has unknown value 'kuka'.*ur5"),
         (dict(scenario="spiral"), r"'scenario' has unknown value 'spiral'.*linear"),
         (dict(object="banana"), r"'object' has unknown value 'banana'.*mustard_bottle"),
-        (dict(speed_mps=0.0), r"'speed_mps' must be > 0"),
-        (dict(speed_mps=-0.01), r"'speed_mps' must be > 0"),
+        (dict(speed_mps=0.0), r"'speed_mps' must be in \["),
+        (dict(speed_mps=-0.01), r"'speed_mps' must be in \["),
         (dict(speed_mps="fast"), r"'speed_mps' must be a number"),
         (dict(speed_mps=True), r"'speed_mps' must be a number"),
         (dict(speed_mps=float("nan")), r"'speed_mps' must be a finite number"),
         (dict(distance_m=float("inf")), r"'distance_m' must be a finite number"),
-        (dict(length_m=0), r"'length_m' must be > 0"),
-        (dict(distance_m=-0.2), r"'distance_m' must be > 0"),
+        (dict(length_m=0), r"'length_m' must be in \["),
+        (dict(distance_m=-0.2), r"'distance_m' must be in \["),
         (dict(theta_deg=360.0), r"'theta_deg' must be in \[0, 360\)"),
         (dict(theta_deg=-1.0), r"'theta_deg' must be in \[0, 360\)"),
         (dict(direction=0), r"'direction' must be \+1"),
@@ -169,7 +169,7 @@ def test_dataclass_is_frozen_and_validated_on_replace():
     [
         ("{not json", r"not valid JSON"),
         ("[1, 2]", r"must be a JSON object"),
-        (json.dumps(task_dict(speed_mps=-1)), r"'speed_mps' must be > 0"),
+        (json.dumps(task_dict(speed_mps=-1)), r"'speed_mps' must be in \["),
         (json.dumps(task_dict(extra=1)), r"unknown field\(s\) extra"),
         (json.dumps(task_dict()).replace("0.03", "NaN"), r"finite number"),
     ],

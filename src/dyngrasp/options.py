@@ -72,7 +72,10 @@ class Option:
     even at its default (the options every stored row has); any other option enters
     the id only off its default, so adding an option keeps every stored id.
     ``controller``: the option is the :class:`~dyngrasp.pipeline.config.ControllerConfig`
-    field of the same name (whose default it takes).
+    field of the same name (whose default it takes). ``bounds_from``: where the bounds
+    come from (shown in the help). ``applies_when``: ``(option, values)``, the option
+    does something only while that other option has one of ``values``; given on the
+    command line with any other, it is refused (:func:`inert_options`).
     """
 
     name: str
@@ -90,6 +93,8 @@ class Option:
     protocol: bool = True
     always_in_id: bool = False
     controller: bool = False
+    bounds_from: str = ""
+    applies_when: tuple[str, tuple[str, ...]] | None = None
 
     @property
     def cli_flag(self) -> str:
@@ -137,7 +142,8 @@ class Option:
         names = self.names()
         valid = f"{', '.join(names)}" if names is not None else self._range()
         unit = f" ({self.unit})" if self.unit else ""
-        return f"{self.help}{unit}; {valid}; default {self.default}"
+        why = f" ({self.bounds_from})" if self.bounds_from else ""
+        return f"{self.help}{unit}; {valid}{why}; default {self.default}"
 
     def _range(self) -> str:
         lo = "[" if self.low_inclusive else "("
@@ -176,6 +182,9 @@ OPTIONS: tuple[Option, ...] = (
         1.0,
         "multiplies the measured clock's wall times",
         always_in_id=True,
+        high=100.0,
+        bounds_from="100: a controller a hundred times slower than this machine",
+        applies_when=("clock", ("measured",)),
         **_POSITIVE,
     ),
     Option(
@@ -188,9 +197,25 @@ OPTIONS: tuple[Option, ...] = (
         protocol=False,
         always_in_id=True,
     ),
-    Option("pose_rate_hz", float, 5.0, "pose sensor frame rate", unit="Hz", **_POSITIVE),
     Option(
-        "pose_noise_mm", float, 0.0, "pose position noise, std per axis", unit="mm", **_NONNEGATIVE
+        "pose_rate_hz",
+        float,
+        5.0,
+        "pose sensor frame rate",
+        unit="Hz",
+        high=240.0,
+        bounds_from="240 Hz: the physics step rate, one frame per step",
+        **_POSITIVE,
+    ),
+    Option(
+        "pose_noise_mm",
+        float,
+        0.0,
+        "pose position noise, std per axis",
+        unit="mm",
+        high=1000.0,
+        bounds_from="1 m: more than every robot's reach, 0.855 m at most",
+        **_NONNEGATIVE,
     ),
     Option(
         "pose_noise_deg",
@@ -198,6 +223,8 @@ OPTIONS: tuple[Option, ...] = (
         0.0,
         "pose rotation noise, std per axis",
         unit="deg",
+        high=180.0,
+        bounds_from="180 deg: the largest rotation",
         **_NONNEGATIVE,
     ),
     Option(
@@ -206,6 +233,8 @@ OPTIONS: tuple[Option, ...] = (
         0.0,
         "pose capture-to-controller latency",
         unit="ms",
+        high=10_000.0,
+        bounds_from="10 s: a tenth of the longest paper trial, 1 m at 0.01 m/s",
         **_NONNEGATIVE,
     ),
     Option(
@@ -223,7 +252,10 @@ OPTIONS: tuple[Option, ...] = (
         1.0,
         "multiplies every sampled conveyor speed",
         stage="task",
-        **_POSITIVE,
+        low=0.1,
+        high=10.0,
+        bounds_from="the paper's 0.01-0.05 m/s scaled stay within the task lines' "
+        "0.001-0.5 m/s, dyngrasp.motions.task.SPEED_LIMITS_MPS",
     ),
     Option(
         "task_layout",
@@ -285,8 +317,10 @@ OPTIONS: tuple[Option, ...] = (
         "kf_tuning",
         str,
         "tuned",
-        "the Kalman filter's noise settings: tuned on conveyor tracks, or the original's",
+        "the Kalman filter's noise settings (predictor kf): tuned on conveyor tracks, or "
+        "the original's",
         choices=_kf_tunings,
+        applies_when=("predictor", ("kf",)),
     ),
     Option(
         "protocol",
@@ -373,6 +407,25 @@ def with_protocol(values: Mapping[str, Any]) -> dict[str, Any]:
     command line's options mean, every option given."""
     name = values.get("protocol", option("protocol").default)
     return {**preset(name), **check_values(values)}
+
+
+def inert_options(given: Mapping[str, Any], values: Mapping[str, Any]) -> list[str]:
+    """The options of ``given`` (those named on a command line) that do nothing under
+    ``values`` (every option's value): each as a sentence naming it, the option it
+    depends on and the fix. Empty when every given option has an effect."""
+    out = []
+    for name in given:
+        o = option(name)
+        if o.applies_when is None:
+            continue
+        other, needed = o.applies_when
+        if values[other] not in needed:
+            flag = option(other).cli_flag
+            out.append(
+                f"{o.cli_flag} does nothing with {flag} {values[other]}: it applies only with "
+                f"{flag} {' or '.join(needed)} (drop {o.cli_flag} or give {flag} {needed[0]})"
+            )
+    return out
 
 
 def departures(values: Mapping[str, Any] | None) -> set[str]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.options import METHOD, OPTIONS, Option, with_protocol
+from dyngrasp.options import METHOD, OPTIONS, Option, inert_options, with_protocol
 
 #: The largest task index, task count or trial count a command accepts.
 MAX_COUNT = 1_000_000
@@ -77,13 +77,18 @@ def index(s: str) -> int:
 
 
 def seed(s: str) -> int:
-    """A random seed: an integer >= 0."""
+    """A random seed: an integer in [0, 2**63) (:data:`dyngrasp.motions.task.SEED_LIMIT`).
+    Sampling one task costs the same whatever its seed, so any seed in range is answered
+    at once."""
+    from dyngrasp.motions.task import SEED_LIMIT
+
+    what = "an integer in [0, 2**63)"
     try:
         v = int(s)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s}")
+        raise argparse.ArgumentTypeError(f"must be {what}, got {s[:40]!r}") from None
+    if not 0 <= v < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {s[:40]}")
     return v
 
 
@@ -144,9 +149,14 @@ def add_trial_options(p: argparse.ArgumentParser, method: bool = True) -> None:
 
 def option_values(a: argparse.Namespace) -> dict[str, Any]:
     """Every trial option's value (by name): the flags given, over the preset of
-    ``--protocol`` (:func:`~dyngrasp.options.with_protocol`)."""
+    ``--protocol`` (:func:`~dyngrasp.options.with_protocol`); DyngraspError if a flag
+    given does nothing under the others (:func:`~dyngrasp.options.inert_options`)."""
     given = {o.name: getattr(a, o.name) for o in OPTIONS if getattr(a, o.name, None) is not None}
-    return with_protocol(given)
+    values = with_protocol(given)
+    inert = inert_options(given, values)
+    if inert:
+        raise DyngraspError(inert[0])
+    return values
 
 
 # ---------------------------------------------------------------------------- names
@@ -285,6 +295,21 @@ def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) 
                 f"(`dyngrasp build motion-aware --robot {robot}`)"
             )
     return out
+
+
+def unsimulable(robot: str) -> list[str]:
+    """Why trials cannot run ``robot`` at all, as :func:`missing_artifacts` phrases it
+    (empty when they can): its collision model (the planner's sphere cover of its URDF,
+    :func:`dyngrasp.planning.spheres.robot_shapes`) cannot be built. Checked before the
+    first trial, so no trial records the failure."""
+    from dyngrasp.planning.spheres import robot_shapes
+    from dyngrasp.robots import get_robot
+
+    try:
+        robot_shapes(get_robot(robot))
+    except DyngraspError as e:
+        return [f"a collision model trials can use ({e})"]
+    return []
 
 
 def robots_with_artifacts(text: str, needs: Callable[[str], list[str]], command: str) -> list[str]:

@@ -23,13 +23,16 @@ from dyngrasp.cli.common import (
     method_needs,
     missing_artifacts,
     names_arg,
+    note,
     objects_arg,
     option_values,
     positive_float,
     positive_int,
     print_result,
+    robots_arg,
     robots_with_artifacts,
     scenarios_arg,
+    unsimulable,
 )
 from dyngrasp.errors import DyngraspError
 from dyngrasp.options import METHOD
@@ -37,7 +40,8 @@ from dyngrasp.options import METHOD
 
 def _check_grid(grid) -> None:
     """DyngraspError naming the first robot of ``grid`` (from a task file or named) that
-    lacks an artifact its trials load."""
+    trials cannot run (:func:`~dyngrasp.cli.common.unsimulable`) or that lacks an
+    artifact its trials load."""
     needs: dict[str, set[str]] = {}
     objects: dict[str, set[str]] = {}
     for spec in grid:
@@ -45,9 +49,46 @@ def _check_grid(grid) -> None:
         needs.setdefault(r, set()).update(method_needs(spec.method))
         objects.setdefault(r, set()).add(spec.task["object"])
     for r, need in needs.items():
-        missing = missing_artifacts(r, need, sorted(objects[r]))
+        missing = unsimulable(r) + missing_artifacts(r, need, sorted(objects[r]))
         if missing:
             raise DyngraspError(f"{r} lacks what the sweep's trials load: {'; '.join(missing)}")
+
+
+#: The sweep's selector flags and their defaults (``--method``'s is ``all``); with
+#: ``--task-file`` the file's lines name them, and a flag given that says otherwise is
+#: refused.
+SELECTORS = {"robot": "ur5", "scenario": "linear", "object": "all"}
+DEFAULT_TRIALS = 100
+
+
+def _check_task_file(a) -> None:
+    """DyngraspError if ``--task-file`` is empty, or if a selector flag given
+    (``--robot``, ``--scenario``, ``--object``, ``--trials``) says otherwise than its
+    lines."""
+    from dyngrasp.motions import read_tasks
+
+    tasks = read_tasks(a.task_file)
+    if not tasks:
+        raise DyngraspError(
+            f"task file {a.task_file} has no tasks: write some with `dyngrasp tasks`"
+        )
+    if a.trials is not None:
+        raise DyngraspError(
+            f"--trials does nothing with --task-file {a.task_file}: it runs every line once "
+            "(drop --trials)"
+        )
+    choose = {"robot": robots_arg, "scenario": scenarios_arg, "object": objects_arg}
+    for name, names in choose.items():
+        given = getattr(a, name)
+        if given is None:
+            continue
+        allowed = names(given)
+        for k, t in enumerate(tasks):
+            if getattr(t, name) not in allowed:
+                raise DyngraspError(
+                    f"--{name} {given} conflicts with --task-file {a.task_file}: its line "
+                    f"{k + 1} is {name} {getattr(t, name)} (drop --{name})"
+                )
 
 
 def cmd_sweep(a) -> None:
@@ -56,33 +97,38 @@ def cmd_sweep(a) -> None:
     from dyngrasp.pipeline.methods import TABLE1_METHODS
 
     check_writable(a.db, "--db")
+    methods = names_arg(a.method, METHOD.names(), "method", TABLE1_METHODS)
+    options = option_values(a)
     if a.task_file:
         check_readable(a.task_file, "--task-file", "task file")
-    methods = names_arg(a.method, METHOD.names(), "method", TABLE1_METHODS)
-    objects = objects_arg(a.object)
-    scenarios = scenarios_arg(a.scenario)
-    needs = set().union(*(method_needs(m) for m in methods))
-    if a.task_file:
-        robots = []  # the task file's tasks name their robots
+        _check_task_file(a)
+        robots, scenarios, objects, trials = [], [], [], 0  # the file's lines name them
     else:
+        objects = objects_arg(a.object or SELECTORS["object"])
+        scenarios = scenarios_arg(a.scenario or SELECTORS["scenario"])
+        trials = a.trials or DEFAULT_TRIALS
+        needs = set().union(*(method_needs(m) for m in methods))
         robots = robots_with_artifacts(
-            a.robot, lambda r: missing_artifacts(r, needs, objects), "this sweep"
+            a.robot or SELECTORS["robot"],
+            lambda r: unsimulable(r) + missing_artifacts(r, needs, objects),
+            "this sweep",
         )
     grid = build_grid(
-        robots,
-        scenarios,
-        methods,
-        objects,
-        a.trials,
-        options=option_values(a),
-        task_file=a.task_file,
+        robots, scenarios, methods, objects, trials, options=options, task_file=a.task_file
     )
+    if not grid:
+        raise DyngraspError("the sweep selects no trials: name at least one robot and object")
     _check_grid(grid)
+    workers = a.workers
+    cpus = os.cpu_count() or 1
+    if a.backend == "local" and workers > cpus:
+        note(f"--workers {workers} is more than the {cpus} CPUs: running {cpus} workers")
+        workers = cpus
     limit = {} if a.wall_limit_s is None else {"wall_limit_s": a.wall_limit_s}
     stats = run_sweep(
         grid,
         a.db,
-        workers=a.workers,
+        workers=workers,
         backend=a.backend,
         address=a.address,
         quiet=a.json,
@@ -133,7 +179,6 @@ def cmd_report(a) -> None:
     beyond.md); prints the files written, or Table I per protocol with --json."""
     from dyngrasp.bench.report import write_report
 
-    check_readable(a.db, "--db", "results database")
     check_out_dir(a.out)
     table, written = write_report(a.db, a.out)
     if written:
@@ -156,37 +201,42 @@ def register(sub, robots: str, parts: list[str]) -> None:
     )
     k.add_argument(
         "--robot",
-        default="ur5",
         help=f"a robot ({robots}), a comma list, or all: every registered robot that has "
         "the shipped artifacts the methods load (the others are named on stderr); "
-        "default ur5",
+        f"default {SELECTORS['robot']}",
     )
-    k.add_argument("--scenario", default="linear", help="a scenario, a comma list, or all")
+    k.add_argument(
+        "--scenario",
+        help=f"a scenario, a comma list, or all; default {SELECTORS['scenario']}",
+    )
     k.add_argument(
         METHOD.cli_flag,
         default="all",
         help=f"{METHOD.help}: one of {', '.join(METHOD.names())}, a comma list, or all "
         "(the methods of Table I); default all",
     )
-    k.add_argument("--object", default="all", help="an object, a comma list, or all")
+    k.add_argument(
+        "--object", help=f"an object, a comma list, or all; default {SELECTORS['object']}"
+    )
     k.add_argument(
         "--trials",
         type=count,
-        default=100,
-        help=f"trials per object (at most {MAX_COUNT:,}); default 100",
+        help=f"trials per object (at most {MAX_COUNT:,}); default {DEFAULT_TRIALS}",
     )
     k.add_argument("--db", default="results.sqlite", help="the SQLite results database")
     k.add_argument(
         "--workers",
         type=positive_int,
         default=max(1, os.cpu_count() or 1),
-        help="local worker processes; default the CPU count",
+        help="local worker processes, at most the CPU count (more are capped, with a "
+        "note); default the CPU count",
     )
     k.add_argument("--backend", default="local", choices=["local", "ray"])
     k.add_argument("--address", help="a Ray cluster address (default: a local instance)")
     k.add_argument(
         "--task-file",
-        help="run this file's tasks instead (--robot, --scenario, --object, --trials unused)",
+        help="run this file's tasks instead (each line once; --robot, --scenario and "
+        "--object, if given, must agree with its lines; --trials is refused)",
     )
     k.add_argument(
         "--wall-limit-s",

@@ -20,11 +20,18 @@ from dyngrasp.cli.common import (
     check_readable,
     check_writable,
     index,
+    method_needs,
+    missing_artifacts,
     option_values,
     print_result,
     seed,
+    unsimulable,
 )
 from dyngrasp.errors import DyngraspError
+
+#: The flags that select a sampled task, with their defaults; with ``--task-file`` the
+#: file's line names them, and a flag given that says otherwise is refused.
+SELECTORS = {"robot": "ur5", "scenario": "linear", "object": "mustard_bottle"}
 
 
 def task_from_args(a):
@@ -36,21 +43,45 @@ def task_from_args(a):
     if getattr(a, "task_file", None):
         check_readable(a.task_file, "--task-file", "task file")
         tasks = read_tasks(a.task_file)
+        if not tasks:
+            raise DyngraspError(
+                f"task file {a.task_file} has no tasks: write some with `dyngrasp tasks`"
+            )
         if not a.task_index < len(tasks):
             raise DyngraspError(
                 f"--task-index {a.task_index} out of range: {a.task_file} has {len(tasks)} tasks"
             )
-        return tasks[a.task_index]
+        task = tasks[a.task_index]
+        for name in SELECTORS:
+            given = getattr(a, name)
+            if given is not None and given != getattr(task, name):
+                raise DyngraspError(
+                    f"--{name} {given} conflicts with --task-file {a.task_file}: its line "
+                    f"{a.task_index + 1} (--task-index {a.task_index}) is {name} "
+                    f"{getattr(task, name)} (drop --{name})"
+                )
+        return task
     values = option_values(a)
     return sample_task(
-        a.robot,
-        a.scenario,
-        a.object,
+        a.robot or SELECTORS["robot"],
+        a.scenario or SELECTORS["scenario"],
+        a.object or SELECTORS["object"],
         a.task_index,
         a.seed,
         values["speed_scale"],
         values["task_layout"],
     )
+
+
+def check_artifacts(task, method: str) -> None:
+    """DyngraspError if trials cannot run ``task``'s robot (:func:`unsimulable`) or
+    it lacks a shipped artifact ``method`` loads for its object (saying what to build),
+    before the trial starts."""
+    missing = unsimulable(task.robot) + missing_artifacts(
+        task.robot, method_needs(method), [task.object]
+    )
+    if missing:
+        raise DyngraspError(f"{task.robot} lacks what this trial loads: {'; '.join(missing)}")
 
 
 def trial_options(a, video: str | None):
@@ -69,6 +100,7 @@ def cmd_run(a) -> None:
     from dyngrasp.options import id_options
 
     task = task_from_args(a)
+    check_artifacts(task, a.method)
     result = run_trial(task, trial_options(a, a.video)).to_dict()
     result["options"] = id_options(option_values(a))
     print_result(result, a.json, json.dumps(result, indent=2))
@@ -84,6 +116,7 @@ def cmd_demo(a) -> None:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     task = task_from_args(a)
+    check_artifacts(task, a.method)
     video = out / "demo.mp4"
     result = run_trial(task, trial_options(a, str(video)))
     write_result(out / "demo.json", result)
@@ -117,9 +150,9 @@ def _add_task_flags(p, sampled_only: bool) -> None:
 def register(sub, robots: str) -> None:
     """Add ``run`` and ``demo`` to the subcommands ``sub``."""
     u = sub.add_parser("run", help="run one trial and print its result")
-    u.add_argument("--robot", default="ur5", help=f"one of {robots}; default ur5")
-    u.add_argument("--object", default="mustard_bottle", help="default mustard_bottle")
-    u.add_argument("--scenario", default="linear", help="default linear")
+    u.add_argument("--robot", help=f"one of {robots}; default {SELECTORS['robot']}")
+    u.add_argument("--object", help=f"an object; default {SELECTORS['object']}")
+    u.add_argument("--scenario", help=f"a scenario; default {SELECTORS['scenario']}")
     _add_task_flags(u, sampled_only=False)
     u.add_argument("--task-file", help="take the task from this file instead of sampling it")
     u.add_argument("--video", help="write the trial's video (mp4) here")

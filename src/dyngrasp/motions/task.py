@@ -23,11 +23,31 @@ from dyngrasp.files import atomic_write_text
 from dyngrasp.motions.scenarios import PATH_CHORD, get_scenario, scenario_names
 from dyngrasp.objects import object_names
 
-#: Robot names accepted before the robots layer lists its own (see :func:`robot_names`).
 #: Pad-centre height (m) of the pad lying on the floor (pad 0.10 x 0.10 x 0.02 m).
 FLOOR_PAD_Z_M = 0.01
-#: Allowed pad-centre heights (m).
+#: Allowed pad-centre heights (m): from the pad on the floor to 1 m, above the
+#: zmotion scenario's 0.4 m and at the height of the robots' shoulders.
 Z_LIMITS_M = (0.01, 1.0)
+#: Allowed pad speeds (m/s, inclusive): the paper's speeds are 0.01-0.05 m/s; the range
+#: is theirs scaled by the ``speed_scale`` option's range [0.1, 10] (a 1 m path then
+#: lasts at most 1000 s of simulated time).
+SPEED_LIMITS_MPS = (0.001, 0.5)
+#: Allowed distances r (m, inclusive) of a path from the base: from the paper's smallest
+#: (Mico, 0.15 m; closer, the pad runs into the robot's base) to 1 m, beyond the reach of
+#: every registered robot (Panda 0.855 m, UR5 0.85 m, Mico 0.7 m).
+DISTANCE_LIMITS_M = (0.15, 1.0)
+#: Allowed path lengths l (m, inclusive): the paper's paths are 1 m long; from a tenth
+#: to twice that.
+LENGTH_LIMITS_M = (0.1, 2.0)
+#: The most static obstacles a task may have (the paper's obstacle scenario has 3).
+MAX_OBSTACLES = 10
+#: Allowed horizontal distances (m, inclusive) of an obstacle's origin from the base
+#: axis: no closer than a path may come (:data:`DISTANCE_LIMITS_M`), no further than
+#: 1.5 m (a path's far end at 1 m plus the largest obstacle offset, 0.25 m, and margin).
+OBSTACLE_DISTANCE_LIMITS_M = (0.15, 1.5)
+#: Allowed heights (m, inclusive) of an obstacle's origin: on or above the floor, at most
+#: 1 m (:data:`Z_LIMITS_M`).
+OBSTACLE_Z_LIMITS_M = (0.0, 1.0)
 #: The task fields in file order.
 TASK_FIELDS = (
     "robot",
@@ -46,7 +66,9 @@ TASK_FIELDS = (
     "seed",
 )
 _OBSTACLE_FIELDS = ("object", "pose")
-_SEED_LIMIT = 2**63
+#: Seeds (a task line's ``seed``, and the sampling seed of ``dyngrasp tasks`` and
+#: ``run``) are integers in [0, SEED_LIMIT): what a signed 64-bit integer holds.
+SEED_LIMIT = 2**63
 
 
 def robot_names() -> tuple[str, ...]:
@@ -107,7 +129,9 @@ class Obstacle:
     """A static obstacle: registry ``object`` name and its ``pose``
     ``(x, y, z, qx, qy, qz, qw)`` (m, unit quaternion xyzw) in the base frame, the
     position being the object frame's origin (for obstacles standing on the floor,
-    ``z`` is half the object's height)."""
+    ``z`` is half the object's height). The origin's horizontal distance from the base
+    axis is in :data:`OBSTACLE_DISTANCE_LIMITS_M`, its height in
+    :data:`OBSTACLE_Z_LIMITS_M`."""
 
     object: str
     pose: tuple[float, float, float, float, float, float, float]
@@ -125,6 +149,18 @@ class Obstacle:
             raise DyngraspError(
                 "obstacle field 'pose' must end in a unit quaternion (qx, qy, qz, qw), "
                 f"got norm {norm:.6g}"
+            )
+        lo, hi = OBSTACLE_DISTANCE_LIMITS_M
+        d = math.hypot(pose[0], pose[1])
+        if not lo <= d <= hi:
+            raise DyngraspError(
+                f"obstacle field 'pose' puts the obstacle {d:.3g} m from the base axis: it "
+                f"must be in [{lo}, {hi}] m"
+            )
+        lo, hi = OBSTACLE_Z_LIMITS_M
+        if not lo <= pose[2] <= hi:
+            raise DyngraspError(
+                f"obstacle field 'pose' has height z {pose[2]:.3g} m: it must be in [{lo}, {hi}] m"
             )
         object.__setattr__(self, "pose", pose)
 
@@ -152,6 +188,11 @@ def _obstacles(value: Any) -> tuple[Obstacle, ...]:
         raise DyngraspError(
             f"task field 'obstacles' must be a list of {{object, pose}}, got {value!r}"
         )
+    value = list(value)
+    if len(value) > MAX_OBSTACLES:
+        raise DyngraspError(
+            f"task field 'obstacles' has {len(value)} obstacles: at most {MAX_OBSTACLES}"
+        )
     out = []
     for i, o in enumerate(value):
         try:
@@ -165,15 +206,18 @@ def _obstacles(value: Any) -> tuple[Obstacle, ...]:
 class Task:
     """One trial's setup; every field is validated on construction.
 
-    ``robot``, ``scenario``, ``object`` (target) are names. ``speed_mps`` (m/s, > 0) is
-    the pad speed (for varyspeed the final speed). ``theta_deg`` in [0, 360) is the
-    counter-clockwise angle from the base x axis of the ray to the path's midpoint (linear
-    family) or to its start (circular); ``distance_m`` (> 0) is the distance r of the path
-    from the base; ``length_m`` (> 0) is l; ``direction`` is +1 (counter-clockwise about
-    the base) or -1. ``z_start_m`` / ``z_end_m`` (in [0.01, 1.0]) are the pad-centre
-    heights at the path's start and end: 0.01 (pad on the floor) except in zmotion.
+    ``robot``, ``scenario``, ``object`` (target) are names. ``speed_mps`` (m/s, in
+    :data:`SPEED_LIMITS_MPS`) is the pad speed (for varyspeed the final speed).
+    ``theta_deg`` in [0, 360) is the counter-clockwise angle from the base x axis of the
+    ray to the path's midpoint (linear family) or to its start (circular); ``distance_m``
+    (m, in :data:`DISTANCE_LIMITS_M`) is the distance r of the path from the base;
+    ``length_m`` (m, in :data:`LENGTH_LIMITS_M`) is l; ``direction`` is +1
+    (counter-clockwise about the base) or -1. ``z_start_m`` / ``z_end_m`` (m, in
+    :data:`Z_LIMITS_M`) are the pad-centre heights at the path's start and end: 0.01
+    (pad on the floor) except in zmotion.
     ``object_yaw_rad`` is the target's yaw on the pad in the base frame. ``obstacles``
-    are static obstacles (at least one for scenario obstacles), ``slab`` is true exactly
+    are static obstacles (at least one for scenario obstacles, at most
+    :data:`MAX_OBSTACLES`, placed as :class:`Obstacle` says), ``slab`` is true exactly
     for scenario slab, ``seed`` (integer in [0, 2**63)) seeds the trial's randomness.
     """
 
@@ -207,10 +251,15 @@ class Task:
             "object_yaw_rad",
         ):
             set_(self, field, _real(_field(field), getattr(self, field)))
-        for field, unit in (("speed_mps", "m/s"), ("distance_m", "m"), ("length_m", "m")):
-            if getattr(self, field) <= 0:
+        for field, (lo, hi), unit in (
+            ("speed_mps", SPEED_LIMITS_MPS, "m/s"),
+            ("distance_m", DISTANCE_LIMITS_M, "m"),
+            ("length_m", LENGTH_LIMITS_M, "m"),
+        ):
+            if not lo <= getattr(self, field) <= hi:
                 raise DyngraspError(
-                    f"task field {field!r} must be > 0 {unit}, got {getattr(self, field)!r}"
+                    f"task field {field!r} must be in [{lo}, {hi}] {unit}, "
+                    f"got {getattr(self, field)!r}"
                 )
         if not 0.0 <= self.theta_deg < 360.0:
             raise DyngraspError(
@@ -255,7 +304,7 @@ class Task:
         if scenario.slab and scenario.path != PATH_CHORD:
             raise DyngraspError(f"scenario {self.scenario!r} cannot have a slab")
         seed = _integer(_field("seed"), self.seed)
-        if not 0 <= seed < _SEED_LIMIT:
+        if not 0 <= seed < SEED_LIMIT:
             raise DyngraspError(f"task field 'seed' must be in [0, 2**63), got {seed!r}")
         set_(self, "seed", seed)
 

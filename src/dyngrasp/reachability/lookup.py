@@ -116,8 +116,14 @@ class ReachabilityMap:
     # ------------------------------------------------------------------ lookup
     def value(self, poses) -> np.ndarray:
         """Interpolated signed distance (N,) (m) of TCP poses (N, 4, 4) (or one (4, 4))
-        in the base frame."""
+        in the base frame; a pose with a non-finite entry is unreachable (-inf)."""
         t = np.asarray(poses, dtype=float).reshape(-1, 16)
+        finite = np.isfinite(t).all(axis=1)
+        if not finite.all():
+            out = np.full(len(t), -np.inf)
+            if finite.any():
+                out[finite] = self.value(t[finite].reshape(-1, 4, 4))
+            return out
         n = len(t)
         p = t[:, _COLUMNS].T
         # a: sin(elevation), r, heading of the approach, phi, atan2(R21, R20), elevation, z
