@@ -85,9 +85,21 @@ def test_sweep_resumes_and_reports(tmp_path):
 
 
 def _crashing_grid() -> list[TrialSpec]:
-    """One trial whose options fail inside the worker (a spec the grid would refuse)."""
+    """One trial that crashes inside the worker: its options are not a mapping (a spec
+    the grid would never build), so the trial raises AttributeError, not bad input."""
     [spec] = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, OPTS)
-    return [replace(spec, tid="crashes", options={"object_kind": "nope"})]
+    return [replace(spec, tid="crashes", options=["nope"])]
+
+
+def test_a_trial_with_bad_input_stops_the_sweep_and_records_nothing(tmp_path):
+    db = tmp_path / "r.sqlite"
+    [spec] = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 1, OPTS)
+    bad = replace(spec, tid="bad-input", options={"object_kind": "nope"})
+    with pytest.raises(DyngraspError, match="object_kind: unknown value 'nope'.*no row recorded"):
+        run_sweep([bad], str(db), workers=1, quiet=True)
+    assert _rows(db) == []
+    with sqlite3.connect(db) as c:
+        assert c.execute("SELECT COUNT(*) FROM claims").fetchone()[0] == 0
 
 
 def test_the_grid_refuses_an_invalid_option():
@@ -105,7 +117,7 @@ def test_a_crashing_trial_is_recorded_not_lost(tmp_path):
     store = ResultStore(db)
     [row] = store.results()
     store.close()
-    assert row["failure_reason"] == "crashed" and "nope" in row["error"]
+    assert row["failure_reason"] == "crashed" and "AttributeError" in row["error"]
 
 
 def test_killed_sweep_reruns_to_exactly_one_row_per_trial(tmp_path):

@@ -36,7 +36,6 @@ import numpy as np
 
 from dyngrasp.bench.paper import METHOD_LABELS, METHODS, PAPER_TABLE1, SCENARIOS
 from dyngrasp.bench.store import ResultStore
-from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write, atomic_write_text
 from dyngrasp.options import PROTOCOLS, protocol_of
 
@@ -530,10 +529,10 @@ def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> l
 
 
 def load_rows(db: str) -> list[dict]:
-    """Every result row of the database ``db``; DyngraspError if there is none."""
-    if not Path(db).exists():
-        raise DyngraspError(f"no results database {db}: run `dyngrasp bench ... --db {db}` first")
-    store = ResultStore(db)
+    """Every result row of the database ``db``, opened read-only; DyngraspError if it is
+    missing, not a dyngrasp results database, damaged, or has no rows
+    (:meth:`ResultStore.open_readonly`)."""
+    store = ResultStore.open_readonly(db)
     try:
         return store.results()
     finally:

@@ -8,13 +8,24 @@ trials), so two runs of the same command run the same trials; finished trials (b
 Local backend: ``workers`` processes, each running one trial at a time. A trial that
 raises is recorded as ``crashed``; one that runs longer than ``wall_limit_s`` seconds of
 wall time, or whose worker dies, is recorded as ``wall_limit`` / ``crashed`` and the
-worker replaced. Interrupting the sweep loses only the trials in flight.
+worker replaced. A trial that raises DyngraspError (bad input, a missing artifact) is not
+a result: the sweep stops with that error and records no row for it. Interrupting the
+sweep loses only the trials in flight; a worker whose parent is gone exits quietly.
+Each trial is claimed in the store before it runs (:meth:`ResultStore.claim`), so
+concurrent sweeps on one database share the work.
+
+Ray backend: without ``address``, a local Ray instance whose every server listens on the
+loopback only (127.0.0.1); a cluster only at an explicit ``address`` (``host:port`` or
+``ray://host:port``), checked reachable within :data:`RAY_CONNECT_TIMEOUT_S` first.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import re
+import socket
+import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -30,6 +41,13 @@ from dyngrasp.pipeline.result import TrialResult
 BENCH_SEED = 2021
 DEFAULT_WALL_LIMIT_S = 600.0
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+#: Seconds to wait for a Ray cluster's address to accept a TCP connection.
+RAY_CONNECT_TIMEOUT_S = 5.0
+#: Seconds between a worker's checks that its parent process is still there.
+PARENT_CHECK_S = 1.0
+_ADDRESS = re.compile(
+    r"^(ray://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?):(\d{1,5})$"
+)
 
 
 @dataclass(frozen=True)
@@ -82,14 +100,22 @@ def _failed_result(spec: TrialSpec, reason: str, wall_s: float) -> dict:
     return TrialResult.failed(spec.task, spec.method, reason, wall_s).to_dict()
 
 
+#: The key of :func:`run_spec`'s answer for a trial that raised DyngraspError.
+INPUT_ERROR = "input_error"
+
+
 def run_spec(spec: TrialSpec) -> dict:
-    """Run one trial; an exception becomes a ``crashed`` result (with the error's last line)."""
+    """Run one trial; an exception becomes a ``crashed`` result (with the error's last
+    line), except DyngraspError (bad input, a missing artifact), which is answered as
+    ``{INPUT_ERROR: message}``: not a result, never stored."""
     from dyngrasp.pipeline.trial import run_trial
 
     t0 = time.perf_counter()
     try:
         opts = TrialOptions(method=spec.method, **trial_values(spec.options))
         return run_trial(Task.from_dict(spec.task), opts).to_dict()
+    except DyngraspError as e:
+        return {INPUT_ERROR: str(e)}
     except Exception as e:  # noqa: BLE001  (a crashed trial is a result, not a sweep failure)
         r = _failed_result(spec, "crashed", time.perf_counter() - t0)
         r["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:300]
@@ -97,14 +123,33 @@ def run_spec(spec: TrialSpec) -> dict:
         return r
 
 
-def _worker(conn) -> None:
-    import dyngrasp.bullet  # noqa: F401  (quiet PyBullet import)
+def _exit_when_orphaned(parent: int) -> None:
+    """Exit this process (quietly, code 0) as soon as its parent ``parent`` is gone."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_CHECK_S)
+    os._exit(0)
 
-    while True:
-        msg = conn.recv()
-        if msg is None:
-            return
-        conn.send(run_spec(TrialSpec(**msg)))
+
+def _worker(conn) -> None:
+    """A local worker: runs the trials sent on ``conn`` until None; exits quietly when the
+    pipe breaks, the sweep is interrupted or its parent process dies."""
+    threading.Thread(target=_exit_when_orphaned, args=(os.getppid(),), daemon=True).start()
+    try:
+        import dyngrasp.bullet  # noqa: F401  (quiet PyBullet import)
+
+        while True:
+            msg = conn.recv()
+            if msg is None:
+                return
+            conn.send(run_spec(TrialSpec(**msg)))
+    except (EOFError, OSError, KeyboardInterrupt):
+        return
+
+
+def _input_error(spec: TrialSpec, result: dict) -> None:
+    """DyngraspError if ``result`` is :func:`run_spec`'s answer for bad input."""
+    if INPUT_ERROR in result:
+        raise DyngraspError(f"{result[INPUT_ERROR]} (trial {spec.tid}; no row recorded)")
 
 
 @dataclass
@@ -112,12 +157,14 @@ class SweepStats:
     """What a sweep ran and where its time went. ``wall_s``: the sweep's wall time (s);
     ``sim_s``: simulated time summed over the trials run; ``trial_wall_s`` and
     ``parts_s``: the trials' wall time, in all and by part (``timing_s`` of the result
-    rows), summed over trials; ``workers``: how many ran at once."""
+    rows), summed over trials; ``workers``: how many ran at once; ``claimed_elsewhere``:
+    trials left to another sweep running on the same database."""
 
     total: int
     skipped: int
     workers: int = 1
     ran: int = 0
+    claimed_elsewhere: int = 0
     wall_s: float = 0.0
     sim_s: float = 0.0
     trial_wall_s: float = 0.0
@@ -177,6 +224,7 @@ def run_local(
         return parent, proc
 
     def record(spec: TrialSpec, result: dict) -> None:
+        _input_error(spec, result)
         store.add(spec.tid, spec.task_index, result, spec.options)
         stats.record(result)
         bar.update(1)
@@ -185,10 +233,16 @@ def run_local(
     try:
         while pending or slots:
             while idle and pending:
-                conn, proc = idle.pop()
                 spec = pending.pop()
+                if not store.claim(spec.tid):
+                    stats.claimed_elsewhere += 1
+                    bar.update(1)
+                    continue
+                conn, proc = idle.pop()
                 conn.send(asdict(spec))
                 slots[conn] = (proc, spec, time.perf_counter())
+            if not slots:
+                break
             ready = wait(list(slots) + [p.sentinel for p, _, _ in slots.values()], timeout=1.0)
             now = time.perf_counter()
             for conn in list(slots):
@@ -233,17 +287,20 @@ def run_ray(
     stats: SweepStats,
     quiet: bool = False,
 ) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise DyngraspError("--backend ray needs Ray: pip install 'dyngrasp[ray]'") from None
+    ray = _import_ray(local=address is None)
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        _ray_init(ray, address)
     remote = ray.remote(max_retries=0)(run_spec)
     bar = _progress(len(todo), quiet)
+    inflight: dict = {}
     try:
-        inflight = {remote.remote(s): (s, time.perf_counter()) for s in todo}
+        for s in todo:
+            if store.claim(s.tid):
+                inflight[remote.remote(s)] = (s, time.perf_counter())
+            else:
+                stats.claimed_elsewhere += 1
+                bar.update(1)
         while inflight:
             done, _ = ray.wait(list(inflight), num_returns=1, timeout=1.0)
             now = time.perf_counter()
@@ -253,6 +310,7 @@ def run_ray(
                     result = ray.get(ref)
                 except Exception:  # noqa: BLE001  (a lost worker is a crashed trial)
                     result = _failed_result(spec, "crashed", now - start)
+                _input_error(spec, result)
                 store.add(spec.tid, spec.task_index, result, spec.options)
                 stats.record(result)
                 bar.update(1)
@@ -266,8 +324,76 @@ def run_ray(
                     bar.update(1)
     finally:
         bar.close()
+        for ref in inflight:
+            ray.cancel(ref, force=True)
         if started_here:
             ray.shutdown()
+
+
+def check_ray_address(address: str) -> str:
+    """``address`` (``host:port`` or ``ray://host:port``) checked: well formed, and
+    accepting a TCP connection within :data:`RAY_CONNECT_TIMEOUT_S`; DyngraspError
+    otherwise (once: no retry)."""
+    m = _ADDRESS.match(address.strip())
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise DyngraspError(
+            f"--address {address!r} is not a Ray address: give host:port (the head's GCS, "
+            "e.g. 10.0.0.5:6379) or ray://host:port (Ray Client)"
+        )
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        socket.create_connection((host, port), timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise DyngraspError(
+            f"cannot reach a Ray cluster at --address {address}: {e.strerror or e} within "
+            f"{RAY_CONNECT_TIMEOUT_S:g} s (start the cluster, or drop --address for a local "
+            "instance)"
+        ) from None
+    return address.strip()
+
+
+#: Ray's switch (read when ``ray`` is imported) that, off, puts every node address on
+#: the loopback, as Ray does on macOS and Windows.
+_RAY_CLUSTER_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _import_ray(local: bool):
+    """The ``ray`` module; ``local``: with its node address on the loopback (for this
+    process and the Ray processes it starts, which inherit the environment)."""
+    if local:
+        os.environ[_RAY_CLUSTER_ENV] = "0"
+    try:
+        import ray
+        from ray._private import ray_constants
+    except ImportError:
+        raise DyngraspError("--backend ray needs Ray: pip install 'dyngrasp[ray]'") from None
+    if local:
+        ray_constants.ENABLE_RAY_CLUSTER = False  # imported before: the switch was read
+    return ray
+
+
+def _ray_init(ray, address: str | None) -> None:
+    """Connect to the cluster at ``address``, or start a local instance on the loopback
+    (never one ``RAY_ADDRESS`` names); DyngraspError if the local node is not on
+    127.0.0.1."""
+    common = {"include_dashboard": False, "log_to_driver": False}
+    if address is not None:
+        try:
+            ray.init(address=address, **common)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise DyngraspError(
+                f"cannot connect to the Ray cluster at --address {address}: "
+                f"{str(e).splitlines()[0] if str(e) else type(e).__name__}"
+            ) from None
+        return
+    ray.init(address="local", _node_ip_address="127.0.0.1", **common)
+    node_ip = ray.util.get_node_ip_address()
+    if node_ip != "127.0.0.1":
+        ray.shutdown()
+        raise DyngraspError(
+            f"the local Ray instance came up on {node_ip}, not 127.0.0.1: refusing to run "
+            "trials on a reachable address (start a secured cluster and give --address)"
+        )
 
 
 def run_sweep(
@@ -281,9 +407,15 @@ def run_sweep(
     rerun_failures: bool = False,
 ) -> dict:
     """Run the unfinished trials of ``grid`` into the store ``db``; returns sweep stats.
-    ``rerun_failures``: first forget this grid's ``crashed`` / ``wall_limit`` rows."""
+    ``rerun_failures``: first forget this grid's ``crashed`` / ``wall_limit`` rows.
+    ``address`` (Ray only) is checked (:func:`check_ray_address`) before the store is
+    opened."""
     if backend not in ("local", "ray"):
         raise DyngraspError(f"unknown backend {backend!r}: choose local or ray")
+    if address is not None:
+        if backend != "ray":
+            raise DyngraspError("--address names a Ray cluster: give it with --backend ray")
+        address = check_ray_address(address)
     store = ResultStore(db)
     try:
         if rerun_failures:

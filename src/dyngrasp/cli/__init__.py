@@ -100,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args.fn(args)
     except DyngraspError as e:
-        sys.stderr.write(f"dyngrasp: error: {e}\n")
+        message = " ".join(str(e).split())
+        sys.stderr.write(f"dyngrasp: error: {message}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("dyngrasp: interrupted\n")

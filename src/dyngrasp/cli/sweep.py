@@ -139,8 +139,11 @@ def cmd_sweep(a) -> None:
     if command_s is not None:
         stats["command_wall_s"] = round(command_s, 3)
         stats["sim_to_command_wall"] = stats["sim_s"] / command_s if command_s > 0 else None
+    elsewhere = stats.get("claimed_elsewhere") or 0
     text = (
-        f"{stats['ran']} trials run, {stats['skipped']} already done, {stats['rows']} rows in "
+        f"{stats['ran']} trials run, {stats['skipped']} already done, "
+        + (f"{elsewhere} left to another sweep on it, " if elsewhere else "")
+        + f"{stats['rows']} rows in "
         f"{a.db}; {stats['trials_per_s'] or 0:.2f} trials/s, simulated/wall "
         f"{stats['sim_to_wall'] or 0:.1f}x"
     )
@@ -232,7 +235,12 @@ def register(sub, robots: str, parts: list[str]) -> None:
         "note); default the CPU count",
     )
     k.add_argument("--backend", default="local", choices=["local", "ray"])
-    k.add_argument("--address", help="a Ray cluster address (default: a local instance)")
+    k.add_argument(
+        "--address",
+        help="with --backend ray: a Ray cluster, host:port or ray://host:port, checked "
+        "reachable first (default: a local instance on 127.0.0.1 only; see the README on "
+        "securing a cluster)",
+    )
     k.add_argument(
         "--task-file",
         help="run this file's tasks instead (each line once; --robot, --scenario and "
