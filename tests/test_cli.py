@@ -422,8 +422,8 @@ def _fake_work(monkeypatch) -> dict:
 
     seen: dict = {}
 
-    def run_trial(task, opts):
-        seen["task"], seen["opts"] = task, opts
+    def run_trial(task, opts, wall_limit_s=None):
+        seen["task"], seen["opts"], seen["wall_limit_s"] = task, opts, wall_limit_s
         return _Result(task)
 
     monkeypatch.setattr(trial, "run_trial", run_trial)

@@ -123,6 +123,19 @@ def nonnegative_float(s: str) -> float:
     return _float(s, lambda v: 0 <= v < float("inf"), ">= 0")
 
 
+def add_wall_limit(p: argparse.ArgumentParser, then: str) -> None:
+    """``--wall-limit-s``: seconds of wall time a trial may take, default
+    :data:`dyngrasp.bench.runner.DEFAULT_WALL_LIMIT_S`; ``then`` says what happens after."""
+    from dyngrasp.bench.runner import DEFAULT_WALL_LIMIT_S
+
+    p.add_argument(
+        "--wall-limit-s",
+        type=positive_float,
+        default=DEFAULT_WALL_LIMIT_S,
+        help=f"wall-time limit per trial, s: after it {then}; default {DEFAULT_WALL_LIMIT_S:g}",
+    )
+
+
 # ---------------------------------------------------------------------------- trial options
 def add_option(p: argparse.ArgumentParser, o: Option, default: Any = None) -> None:
     """The flag of option ``o``: its flag, parser (:meth:`Option.parse`, whose

@@ -16,6 +16,7 @@ from dyngrasp.cli.common import (
     MAX_COUNT,
     add_json,
     add_trial_options,
+    add_wall_limit,
     check_out_dir,
     check_readable,
     check_writable,
@@ -26,7 +27,6 @@ from dyngrasp.cli.common import (
     note,
     objects_arg,
     option_values,
-    positive_float,
     positive_int,
     print_result,
     robots_arg,
@@ -124,7 +124,6 @@ def cmd_sweep(a) -> None:
     if a.backend == "local" and workers > cpus:
         note(f"--workers {workers} is more than the {cpus} CPUs: running {cpus} workers")
         workers = cpus
-    limit = {} if a.wall_limit_s is None else {"wall_limit_s": a.wall_limit_s}
     stats = run_sweep(
         grid,
         a.db,
@@ -133,7 +132,7 @@ def cmd_sweep(a) -> None:
         address=a.address,
         quiet=a.json,
         rerun_failures=a.rerun_failures,
-        **limit,
+        wall_limit_s=a.wall_limit_s,
     )
     command_s = process_age_s()
     if command_s is not None:
@@ -246,11 +245,7 @@ def register(sub, robots: str, parts: list[str]) -> None:
         help="run this file's tasks instead (each line once; --robot, --scenario and "
         "--object, if given, must agree with its lines; --trials is refused)",
     )
-    k.add_argument(
-        "--wall-limit-s",
-        type=positive_float,
-        help="wall-time limit per trial, s (default the runner's DEFAULT_WALL_LIMIT_S)",
-    )
+    add_wall_limit(k, "the trial is recorded as wall_limit and its worker replaced")
     k.add_argument(
         "--rerun-failures",
         action="store_true",

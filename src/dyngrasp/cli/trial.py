@@ -16,6 +16,7 @@ from dyngrasp.cli.common import (
     MAX_COUNT,
     add_json,
     add_trial_options,
+    add_wall_limit,
     check_out_dir,
     check_readable,
     check_writable,
@@ -101,7 +102,7 @@ def cmd_run(a) -> None:
 
     task = task_from_args(a)
     check_artifacts(task, a.method)
-    result = run_trial(task, trial_options(a, a.video)).to_dict()
+    result = run_trial(task, trial_options(a, a.video), wall_limit_s=a.wall_limit_s).to_dict()
     result["options"] = id_options(option_values(a))
     print_result(result, a.json, json.dumps(result, indent=2))
 
@@ -156,6 +157,7 @@ def register(sub, robots: str) -> None:
     _add_task_flags(u, sampled_only=False)
     u.add_argument("--task-file", help="take the task from this file instead of sampling it")
     u.add_argument("--video", help="write the trial's video (mp4) here")
+    add_wall_limit(u, "the trial stops as failure_reason wall_limit")
     add_trial_options(u)
     add_json(u)
     u.set_defaults(fn=cmd_run)

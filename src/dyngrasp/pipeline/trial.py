@@ -68,10 +68,16 @@ TIMING_PARTS = (
 )
 
 
-def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
-    """Run one trial of ``task`` and judge it."""
+def run_trial(
+    task: Task, options: TrialOptions | None = None, wall_limit_s: float | None = None
+) -> TrialResult:
+    """Run one trial of ``task`` and judge it. ``wall_limit_s``: seconds of wall time
+    (from the start, setup included) after which the trial stops with failure reason
+    ``wall_limit`` (checked every :data:`MONITOR_EVERY_STEPS` physics steps); None: no
+    limit."""
     opts = options or TrialOptions()
     wall0 = time.perf_counter()
+    deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
     method = get_method(opts.method)
     robot = get_robot(task.robot)
@@ -85,7 +91,7 @@ def run_trial(task: Task, options: TrialOptions | None = None) -> TrialResult:
             recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
         parts["setup"] = time.perf_counter() - wall0
-        success, reason = _drive(world, ctrl, task, opts, recorder, parts)
+        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -170,9 +176,11 @@ def _drive(
     opts,
     recorder,
     parts: dict[str, float],
+    deadline: float | None = None,
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
-    sensor, controller, command and judge parts to ``parts`` (s)."""
+    sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
+    ``time.perf_counter()`` value at which the trial stops as ``wall_limit``."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
@@ -219,6 +227,8 @@ def _drive(
             if recorder is not None:
                 recorder.maybe_capture(world.t)
             if world.step_count % MONITOR_EVERY_STEPS == 0:
+                if deadline is not None and clock() > deadline:
+                    return False, "wall_limit"
                 reason = judge.monitor(world, target_in_hand=world.gripper_closed)
                 if reason is not None:
                     return False, reason
