@@ -104,12 +104,15 @@ def cmd_sweep(a) -> None:
         _check_task_file(a)
         robots, scenarios, objects, trials = [], [], [], 0  # the file's lines name them
     else:
-        objects = objects_arg(a.object or SELECTORS["object"])
-        scenarios = scenarios_arg(a.scenario or SELECTORS["scenario"])
-        trials = a.trials or DEFAULT_TRIALS
+        robot, scenario, object_ = (
+            SELECTORS[k] if getattr(a, k) is None else getattr(a, k) for k in SELECTORS
+        )
+        objects = objects_arg(object_)
+        scenarios = scenarios_arg(scenario)
+        trials = DEFAULT_TRIALS if a.trials is None else a.trials
         needs = set().union(*(method_needs(m) for m in methods))
         robots = robots_with_artifacts(
-            a.robot or SELECTORS["robot"],
+            robot,
             lambda r: unsimulable(r) + missing_artifacts(r, needs, objects),
             "this sweep",
         )

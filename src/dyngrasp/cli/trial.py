@@ -64,9 +64,7 @@ def task_from_args(a):
         return task
     values = option_values(a)
     return sample_task(
-        a.robot or SELECTORS["robot"],
-        a.scenario or SELECTORS["scenario"],
-        a.object or SELECTORS["object"],
+        *(SELECTORS[k] if getattr(a, k) is None else getattr(a, k) for k in SELECTORS),
         a.task_index,
         a.seed,
         values["speed_scale"],
