@@ -36,8 +36,7 @@ import numpy as np
 
 from dyngrasp.bench.paper import METHOD_LABELS, METHODS, PAPER_TABLE1, SCENARIOS
 from dyngrasp.bench.store import ResultStore
-from dyngrasp.errors import DyngraspError
-from dyngrasp.files import atomic_write_text
+from dyngrasp.files import atomic_write, atomic_write_text
 from dyngrasp.options import PROTOCOLS, protocol_of
 
 Z95 = 1.959963984540054
@@ -517,10 +516,10 @@ def fig6(rows: list[dict], png: Path, bins: int = 5, protocol: str | None = None
         if ax.lines:
             ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = png.with_name(f".{png.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(png)
+    try:
+        atomic_write(png, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), ".tmp.png")
+    finally:
+        plt.close(fig)
 
 
 def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> list[Path]:
@@ -550,10 +549,10 @@ def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> l
 
 
 def load_rows(db: str) -> list[dict]:
-    """Every result row of the database ``db``; DyngraspError if there is none."""
-    if not Path(db).exists():
-        raise DyngraspError(f"no results database {db}: run `dyngrasp bench ... --db {db}` first")
-    store = ResultStore(db)
+    """Every result row of the database ``db``, opened read-only; DyngraspError if it is
+    missing, not a dyngrasp results database, damaged, or has no rows
+    (:meth:`ResultStore.open_readonly`)."""
+    store = ResultStore.open_readonly(db)
     try:
         return store.results()
     finally:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.options import METHOD, OPTIONS, Option, with_protocol
+from dyngrasp.options import METHOD, OPTIONS, Option, inert_options, with_protocol
 
 #: The largest task index, task count or trial count a command accepts.
 MAX_COUNT = 1_000_000
@@ -77,13 +77,18 @@ def index(s: str) -> int:
 
 
 def seed(s: str) -> int:
-    """A random seed: an integer >= 0."""
+    """A random seed: an integer in [0, 2**63) (:data:`dyngrasp.motions.task.SEED_LIMIT`).
+    Sampling one task costs the same whatever its seed, so any seed in range is answered
+    at once."""
+    from dyngrasp.motions.task import SEED_LIMIT
+
+    what = "an integer in [0, 2**63)"
     try:
         v = int(s)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {s}")
+        raise argparse.ArgumentTypeError(f"must be {what}, got {s[:40]!r}") from None
+    if not 0 <= v < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {s[:40]}")
     return v
 
 
@@ -118,6 +123,19 @@ def nonnegative_float(s: str) -> float:
     return _float(s, lambda v: 0 <= v < float("inf"), ">= 0")
 
 
+def add_wall_limit(p: argparse.ArgumentParser, then: str) -> None:
+    """``--wall-limit-s``: seconds of wall time a trial may take, default
+    :data:`dyngrasp.bench.runner.DEFAULT_WALL_LIMIT_S`; ``then`` says what happens after."""
+    from dyngrasp.bench.runner import DEFAULT_WALL_LIMIT_S
+
+    p.add_argument(
+        "--wall-limit-s",
+        type=positive_float,
+        default=DEFAULT_WALL_LIMIT_S,
+        help=f"wall-time limit per trial, s: after it {then}; default {DEFAULT_WALL_LIMIT_S:g}",
+    )
+
+
 # ---------------------------------------------------------------------------- trial options
 def add_option(p: argparse.ArgumentParser, o: Option, default: Any = None) -> None:
     """The flag of option ``o``: its flag, parser (:meth:`Option.parse`, whose
@@ -144,9 +162,14 @@ def add_trial_options(p: argparse.ArgumentParser, method: bool = True) -> None:
 
 def option_values(a: argparse.Namespace) -> dict[str, Any]:
     """Every trial option's value (by name): the flags given, over the preset of
-    ``--protocol`` (:func:`~dyngrasp.options.with_protocol`)."""
+    ``--protocol`` (:func:`~dyngrasp.options.with_protocol`); DyngraspError if a flag
+    given does nothing under the others (:func:`~dyngrasp.options.inert_options`)."""
     given = {o.name: getattr(a, o.name) for o in OPTIONS if getattr(a, o.name, None) is not None}
-    return with_protocol(given)
+    values = with_protocol(given)
+    inert = inert_options(given, values)
+    if inert:
+        raise DyngraspError(inert[0])
+    return values
 
 
 # ---------------------------------------------------------------------------- names
@@ -196,13 +219,50 @@ def scenarios_arg(text: str) -> list[str]:
     return names_arg(text, scenario_names(), "scenario")
 
 
-def check_writable(path: str) -> None:
-    """DyngraspError unless ``path``'s directory exists and is writable."""
-    d = Path(path).expanduser().resolve().parent
+def check_writable(path: str, flag: str = "--out") -> None:
+    """DyngraspError unless the file ``path`` (given with ``flag``) can be written: not
+    a directory, not an existing file that cannot be written, in an existing writable
+    directory. Checked before any work starts, so nothing runs for an output that would
+    fail at the end."""
+    p = Path(path).expanduser()
+    if p.is_dir():
+        raise DyngraspError(f"cannot write {flag} {path}: it is a directory (give a file name)")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise DyngraspError(f"cannot write {flag} {path}: the file is not writable")
+    d = p.resolve().parent
     if not d.is_dir():
-        raise DyngraspError(f"cannot write {path}: directory {d} does not exist")
+        raise DyngraspError(f"cannot write {flag} {path}: directory {d} does not exist")
     if not os.access(d, os.W_OK):
-        raise DyngraspError(f"cannot write {path}: directory {d} is not writable")
+        raise DyngraspError(f"cannot write {flag} {path}: directory {d} is not writable")
+
+
+def check_out_dir(path: str, flag: str = "--out") -> None:
+    """DyngraspError unless ``path`` (given with ``flag``) is a writable directory or can
+    be created as one: every existing part of it must be a directory, and the nearest
+    existing one writable."""
+    p = Path(path).expanduser().resolve()
+    probe = p
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise DyngraspError(
+            f"cannot write into {flag} {path}: {probe} is a file, not a directory "
+            "(give a directory)"
+        )
+    if not os.access(probe, os.W_OK):
+        raise DyngraspError(f"cannot write into {flag} {path}: {probe} is not writable")
+
+
+def check_readable(path: str, flag: str, what: str) -> None:
+    """DyngraspError unless ``path`` (given with ``flag``) is an existing regular file
+    that can be read; ``what`` names it (``"task file"``)."""
+    p = Path(path).expanduser()
+    if not p.exists():
+        raise DyngraspError(f"{flag} {path}: no such {what}")
+    if not p.is_file():
+        raise DyngraspError(f"{flag} {path}: not a file (give a {what})")
+    if not os.access(p, os.R_OK):
+        raise DyngraspError(f"{flag} {path}: the {what} is not readable")
 
 
 # ---------------------------------------------------------------------------- artifacts
@@ -248,6 +308,21 @@ def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) 
                 f"(`dyngrasp build motion-aware --robot {robot}`)"
             )
     return out
+
+
+def unsimulable(robot: str) -> list[str]:
+    """Why trials cannot run ``robot`` at all, as :func:`missing_artifacts` phrases it
+    (empty when they can): its collision model (the planner's sphere cover of its URDF,
+    :func:`dyngrasp.planning.spheres.robot_shapes`) cannot be built. Checked before the
+    first trial, so no trial records the failure."""
+    from dyngrasp.planning.spheres import robot_shapes
+    from dyngrasp.robots import get_robot
+
+    try:
+        robot_shapes(get_robot(robot))
+    except DyngraspError as e:
+        return [f"a collision model trials can use ({e})"]
+    return []
 
 
 def robots_with_artifacts(text: str, needs: Callable[[str], list[str]], command: str) -> list[str]:
