@@ -1,11 +1,13 @@
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from dyngrasp.cli import main
 from dyngrasp.motions import sample_tasks, write_tasks
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
+from dyngrasp.robots import get_robot
 
 FAST = TrialOptions(method="simple", object_kind="primitive")
 
@@ -179,3 +181,19 @@ def test_lstm_predictor_drives_a_trial():
     # the network's predictions reach a final approach and a verdict on it
     assert r.num_replans > 0 and r.grasp_time_s is not None
     assert r.failure_reason not in ("unreachable", "timeout", "physics_error")
+
+
+def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():
+    """CANGRASP held on the estimate: against the true object pose the TCP is within
+    1.1 b of the true grasp, give or take the estimate's error; the conveyor's velocity
+    is the task's speed in the pre-grasp frame."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    r = run_trial(task, FAST)
+    assert r.success
+    a = r.approach_offset
+    assert set(a) == {"tcp_m", "angle_deg", "velocity_mps", "estimate_m"}
+    b = get_robot("ur5").backoff_m
+    to_grasp = np.linalg.norm(np.array(a["tcp_m"]) - [0.0, 0.0, b])
+    assert to_grasp <= 1.1 * b + np.linalg.norm(a["estimate_m"]) + 1e-3
+    assert 0.0 <= a["angle_deg"] <= 20.0 + 1.0
+    assert np.linalg.norm(a["velocity_mps"]) == pytest.approx(task.speed_mps, rel=1e-3)

@@ -32,6 +32,9 @@ class TrialResult:
     #: Per part of a cycle (:data:`dyngrasp.pipeline.controller.CYCLE_PARTS`), the 99th
     #: percentile over the trial's cycles (ms); None without a computing cycle.
     cycle_part_ms_p99: dict[str, float] | None = None
+    #: The arm's tracking error against the truth when the final approach was planned
+    #: (:func:`dyngrasp.pipeline.trial.approach_offset`); None when it never was.
+    approach_offset: dict | None = None
     #: Wall time (s) by part of the trial (:data:`dyngrasp.pipeline.trial.TIMING_PARTS`);
     #: None for a trial that did not run.
     timing_s: dict[str, float] | None = None

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose
+from dyngrasp.geometry import Pose, angle_between_rotations, invert_transform
 from dyngrasp.motions import Task
 from dyngrasp.options import TrialOptions
 from dyngrasp.pipeline.clock import ComputeClock
@@ -37,7 +37,7 @@ from dyngrasp.pipeline.result import TrialResult
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction.factory import predictor_for_sensor
-from dyngrasp.robots import get_robot
+from dyngrasp.robots import fk, get_robot
 from dyngrasp.sim import judge
 from dyngrasp.sim.perception import PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
@@ -86,6 +86,7 @@ def run_trial(
     wall0 = time.perf_counter()
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
+    approach: dict[str, object] = {}
     method = get_method(opts.method)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind)
@@ -98,7 +99,7 @@ def run_trial(
             recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
         parts["setup"] = time.perf_counter() - wall0
-        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline)
+        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline, approach)
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -134,7 +135,31 @@ def run_trial(
         cycle_ms_max=max(s.cycle_ms) if s.cycle_ms else None,
         cycle_part_ms_p99=_part_percentiles(s.cycle_parts_ms, 99),
         timing_s={k: round(v, 4) for k, v in parts.items()},
+        approach_offset=approach or None,
     )
+
+
+def approach_offset(world: World, ctrl: DynamicGraspController, q: np.ndarray) -> dict:
+    """Where the arm was, against the truth, when CANGRASP held and the final approach
+    was planned (the arm's tracking error: the controller never sees the true pose).
+
+    ``tcp_m``: the TCP's position (m) in the frame of the chosen grasp's pre-grasp at the
+    *true* object pose (z along the approach, y the closing axis); ``angle_deg``: the
+    angle between the TCP's and that pre-grasp's orientations; ``velocity_mps``: the
+    conveyor's true velocity in the same frame; ``estimate_m``: the estimated (latest
+    observed) minus the true object position, world frame."""
+    true = world.target_pose()
+    pre = true.matrix() @ ctrl.grasps.pregrasps[ctrl.current]
+    tcp = fk(ctrl.robot, q)
+    rel = invert_transform(pre) @ tcp
+    velocity = pre[:3, :3].T @ world.motion.velocity(world.t)
+    estimate = np.asarray(ctrl.predictor.predict(0.0).position) - np.asarray(true.position)
+    return {
+        "tcp_m": [round(float(v), 5) for v in rel[:3, 3]],
+        "angle_deg": round(float(np.degrees(angle_between_rotations(tcp, pre))), 3),
+        "velocity_mps": [round(float(v), 5) for v in velocity],
+        "estimate_m": [round(float(v), 5) for v in estimate],
+    }
 
 
 def _camera_target(task: Task) -> tuple[float, float, float]:
@@ -186,10 +211,12 @@ def _drive(
     recorder,
     parts: dict[str, float],
     deadline: float | None = None,
+    approach: dict | None = None,
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
-    ``time.perf_counter()`` value at which the trial stops as ``wall_limit``."""
+    ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. When the
+    final approach is planned, ``approach`` receives :func:`approach_offset`."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
@@ -212,6 +239,8 @@ def _drive(
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
+                if cmd.status is Status.APPROACHING and approach is not None:
+                    approach.update(approach_offset(world, ctrl, q))
                 if cmd.compute_s > 0 or cmd.trajectory is not None:
                     pending = (t + cmd.compute_s, cmd)
                     busy_until = t + cmd.compute_s
