@@ -778,3 +778,24 @@ def test_a_cycle_without_a_reachable_grasp_plans_nothing():
     (parts,) = ctrl.stats.cycle_parts_ms
     assert parts["ik"] > 0.0
     assert parts["plan"] == parts["retime"] == parts["check"] == parts["approach"] == 0.0
+
+
+def test_the_numerical_ik_is_compiled_before_the_first_observation():
+    """A fresh process: building a Mico controller compiles (or loads) the IK kernel, so
+    no cycle pays for it."""
+    code = (
+        "from controller_fakes import FakeChecker, grasp_set, top_grasp\n"
+        "from dyngrasp.robots import ik_compiled, get_robot\n"
+        "from dyngrasp.prediction import make_predictor\n"
+        "from dyngrasp.pipeline.controller import DynamicGraspController\n"
+        "before = len(ik_compiled.solve_batch.signatures)\n"
+        "mico = get_robot('mico')\n"
+        "DynamicGraspController(mico, grasp_set(mico, [top_grasp()]), make_predictor('none'),"
+        " FakeChecker(mico), 'cube', -0.025)\n"
+        "print(before, len(ik_compiled.solve_batch.signatures))\n"
+    )
+    tests = Path(__file__).parent
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tests, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out[0] == "0" and int(out[1]) >= 1

@@ -190,6 +190,10 @@ class DynamicGraspController:
         self.planner = SeededPlanner(
             scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
         )
+        # Compile (or load from numba's cache) the numerical IK now, before the first
+        # observation, not inside the first cycle; its own generator, so the trial's is
+        # untouched.
+        solve_ik(robot, fk(robot, robot.home)[None], seeds=robot.home[None], n_random_seeds=0)
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
