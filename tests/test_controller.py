@@ -799,3 +799,15 @@ def test_the_numerical_ik_is_compiled_before_the_first_observation():
         [sys.executable, "-c", code], cwd=tests, capture_output=True, text=True, check=True
     ).stdout.split()
     assert out[0] == "0" and int(out[1]) >= 1
+
+
+def test_prediction_sources_count_who_answered_each_tracking_cycle():
+    """The LSTM falls back on its Kalman filter while its history is short: the first
+    tracking cycles are the filter's, the later ones the network's, one count each."""
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp(FAR)]), predictor="lstm")
+    obj = _moving(CUBE_AT, (0.0, 0.02, 0.0))
+    _drive(ctrl, obj, t_end=8.0)
+    sources = ctrl.stats.prediction_sources
+    assert set(sources) == {"kf", "lstm"}
+    assert sum(sources.values()) == ctrl.stats.num_cycles  # every cycle tracks here
+    assert sources["kf"] >= 5 and sources["lstm"] >= 5

@@ -170,7 +170,7 @@ def test_lstm_on_noise_free_line_and_circle():
     horizons = (1.0, 2.0)
     line = sample_tasks("ur5", "linear", ["cube"], 1, seed=5)[0]
     errs, sources = _track_errors(line, horizons)
-    assert sources[0] == "fallback" and sources[-1] == "lstm"
+    assert sources[0] == "kf" and sources[-1] == "lstm"
     assert sources.index("lstm") == 24
     assert errs[1.0].mean() < LINE_1S_M and errs[2.0].mean() < LINE_2S_M
     circle = sample_tasks("ur5", "circular", ["cube"], 1, seed=5)[0]
@@ -202,5 +202,5 @@ def test_irregular_timestamps_and_gaps():
     pred.update(
         t[-1] + 2.0, np.concatenate([np.array([0.4, 0.1, 0.05]) + v * (t[-1] + 2), [0, 0, 0, 1]])
     )
-    assert pred.source() == "fallback"
+    assert pred.source() == "kf"
     np.testing.assert_allclose(pred.velocity(), v, atol=2e-3)

@@ -183,6 +183,11 @@ def test_lstm_predictor_drives_a_trial():
     assert r.failure_reason not in ("unreachable", "timeout", "physics_error")
 
 
+def test_prediction_sources_of_a_kalman_trial():
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    assert run_trial(task, FAST).prediction_sources == {"kf": 1.0}
+
+
 def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():
     """CANGRASP held on the estimate: against the true object pose the TCP is within
     1.1 b of the true grasp, give or take the estimate's error; the conveyor's velocity

@@ -132,6 +132,9 @@ class ControllerStats:
     plan_ms: list[float] = field(default_factory=list)
     #: Per computing cycle, the wall time (ms) of each of :data:`CYCLE_PARTS`.
     cycle_parts_ms: list[dict[str, float]] = field(default_factory=list)
+    #: Tracking cycles per predictor that answered their prediction
+    #: (:meth:`~dyngrasp.prediction.base.Predictor.source`).
+    prediction_sources: dict[str, int] = field(default_factory=dict)
 
 
 def joint_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -281,6 +284,8 @@ class DynamicGraspController:
             predicted = self.predictor.predict(self._horizon(arm))
         else:
             predicted = self.pose_at(t_goal)
+        source = self.predictor.source()
+        self.stats.prediction_sources[source] = self.stats.prediction_sources.get(source, 0) + 1
         self._lap("predict", t_predict)
         status, traj = self._track_to(arm, predicted)
         if traj is None:

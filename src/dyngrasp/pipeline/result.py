@@ -35,6 +35,10 @@ class TrialResult:
     #: The arm's tracking error against the truth when the final approach was planned
     #: (:func:`dyngrasp.pipeline.trial.approach_offset`); None when it never was.
     approach_offset: dict | None = None
+    #: The fraction of tracking cycles each predictor answered (e.g. ``{"lstm": 0.96,
+    #: "kf": 0.04}``: the LSTM falls back on a Kalman filter while its history is short);
+    #: None without a tracking cycle.
+    prediction_sources: dict[str, float] | None = None
     #: Wall time (s) by part of the trial (:data:`dyngrasp.pipeline.trial.TIMING_PARTS`);
     #: None for a trial that did not run.
     timing_s: dict[str, float] | None = None

@@ -136,7 +136,14 @@ def run_trial(
         cycle_part_ms_p99=_part_percentiles(s.cycle_parts_ms, 99),
         timing_s={k: round(v, 4) for k, v in parts.items()},
         approach_offset=approach or None,
+        prediction_sources=_fractions(s.prediction_sources),
     )
+
+
+def _fractions(counts: dict[str, int]) -> dict[str, float] | None:
+    """Each key's share of the counts (rounded to 4 digits), None for no count."""
+    total = sum(counts.values())
+    return {k: round(v / total, 4) for k, v in sorted(counts.items())} if total else None
 
 
 def approach_offset(world: World, ctrl: DynamicGraspController, q: np.ndarray) -> dict:

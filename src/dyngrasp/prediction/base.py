@@ -177,6 +177,8 @@ class Predictor(ABC):
 
     #: Accepted observations needed before :attr:`ready` (subclasses may override).
     min_observations: int = 2
+    #: What :meth:`source` answers: the kind of predictor that makes the predictions.
+    source_name: str = "unknown"
 
     def __init__(self, yaw_window: int = 10) -> None:
         self._yaw = YawRateEstimator(yaw_window)
@@ -214,6 +216,11 @@ class Predictor(ABC):
         self._t_last, self._p_last, self._q_last = t, p, q
         self._n += 1
         return True
+
+    def source(self) -> str:
+        """Which predictor answers a prediction now (a name such as ``'kf'``; a predictor
+        that falls back on another while it cannot answer names the one answering)."""
+        return self.source_name
 
     @property
     def ready(self) -> bool:

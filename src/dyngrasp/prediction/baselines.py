@@ -28,6 +28,8 @@ class LastPosePredictor(Predictor):
     grasp ranking) keep working as in the full method.
     """
 
+    source_name = "none"
+
     min_observations = 1
 
     def __init__(self, velocity_from: Predictor | None = None) -> None:
@@ -73,6 +75,8 @@ class ConstantVelocityPredictor(Predictor):
     that shows what the Kalman filter gains against noise. Ready after two observations.
     """
 
+    source_name = "cv"
+
     min_observations = 2
 
     def __init__(self) -> None:
@@ -101,6 +105,8 @@ class OraclePredictor(Predictor):
     bound. Ready after one observation; :meth:`velocity` is a central difference of
     ``fn`` over ``±dt_s`` around ``t_last``.
     """
+
+    source_name = "oracle"
 
     min_observations = 1
 

@@ -132,6 +132,8 @@ class KalmanPredictor(Predictor):
         Observations used by the yaw-rate fit (see :class:`~.base.YawRateEstimator`).
     """
 
+    source_name = "kf"
+
     def __init__(
         self,
         model: str = "ca",
@@ -251,6 +253,8 @@ class OriginalKalmanPredictor(Predictor):
     original did (a static object at first). Orientation as every predictor here (yaw-rate
     extrapolation; the original returned the last observed orientation).
     """
+
+    source_name = "kf"
 
     min_observations = 1
 

@@ -408,8 +408,9 @@ class LSTMPredictor(Predictor):
         return self._cached[1]
 
     def source(self) -> str:
-        """``'lstm'`` when the network predicts, ``'fallback'`` while the KF does."""
-        return "lstm" if self._network_positions() is not None else "fallback"
+        """``'lstm'`` when the network predicts, the fallback's name (``'kf'``) while the
+        fallback does."""
+        return "lstm" if self._network_positions() is not None else self._fallback.source()
 
     def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
         net = self._network_positions()
