@@ -82,3 +82,19 @@ def test_quick_build_end_to_end(tmp_path):
             pred.update(0.2 * k, [0.4 + 0.01 * k, 0.0, 0.05, 0, 0, 0, 1])
         assert pred.source() == "lstm"
         assert np.all(np.isfinite(pred.predict_many([0.5, 1.0, 2.5])))
+
+
+def test_errors_by_history_length():
+    """One error per track and history length; the finite difference is exact on a
+    noise-free line from its second observation on, and the LSTM answers like its Kalman
+    fallback before its window fills (so at 0.4 s of history the two agree)."""
+    from dyngrasp.prediction.bench import HISTORIES_S, bench_prediction_by_history
+
+    result = bench_prediction_by_history(noise_mm=0, horizon_s=1.0, n_tracks=2, seed=0)
+    keys = [f"{h:.1f}" for h in HISTORIES_S]
+    for name in ("cv", "kf", "lstm"):
+        for motion, by_h in result[name].items():
+            assert list(by_h) == keys, (name, motion)
+    assert all(result["cv"]["linear"][k]["mean_mm"] < 1e-6 for k in keys)
+    for motion in ("circular", "sinusoid"):
+        assert result["lstm"][motion]["0.4"] == result["kf"][motion]["0.4"]

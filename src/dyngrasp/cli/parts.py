@@ -15,12 +15,14 @@ from dyngrasp.cli.common import (
     check_writable,
     missing_artifacts,
     nonnegative_float,
+    positive_float,
     positive_int,
     print_result,
     robots_arg,
     robots_with_artifacts,
     seed,
 )
+from dyngrasp.errors import DyngraspError
 
 
 def _by_robot(robots: list[str], fn) -> None:
@@ -37,9 +39,18 @@ def cmd_planning(a) -> None:
 
 
 def cmd_prediction(a) -> None:
-    """The predictors' position errors per motion and horizon (UR5 and Mico tracks)."""
-    from dyngrasp.prediction.bench import bench_prediction
+    """The predictors' position errors per motion and horizon (UR5 and Mico tracks), or
+    ``--by history``: per history length, ``--horizon-s`` ahead."""
+    from dyngrasp.prediction.bench import bench_prediction, bench_prediction_by_history
 
+    if a.by == "history":
+        if a.png:
+            raise DyngraspError("--png plots the errors by horizon: drop it with --by history")
+        result = bench_prediction_by_history(
+            noise_mm=a.noise_mm, horizon_s=a.horizon_s, seed=a.seed
+        )
+        print_result(result, True)
+        return
     if a.png:
         check_writable(a.png, "--png")
     print_result(bench_prediction(noise_mm=a.noise_mm, png=a.png, seed=a.seed), True)
@@ -114,6 +125,19 @@ def register(sub, robots: str) -> None:
         help="observation noise, std per axis (mm); default 0",
     )
     p.add_argument("--png", help="also plot the errors against the horizon here")
+    p.add_argument(
+        "--by",
+        choices=("horizon", "history"),
+        default="horizon",
+        help="errors by prediction horizon, or by history length (0.4, 1, 2, 4.8 s) at "
+        "--horizon-s; default horizon",
+    )
+    p.add_argument(
+        "--horizon-s",
+        type=positive_float,
+        default=1.0,
+        help="the horizon of --by history (s); default 1",
+    )
     p.add_argument("--seed", type=seed, default=0, help="default 0")
     add_json(p, always=True)
 

@@ -31,6 +31,12 @@ Protocol (:func:`bench_prediction`):
 Result: ``{"<predictor>": {"<motion>": {"<horizon_s>": {"mean_mm": x, "p95_mm": y}}}}``
 with horizon keys ``"0.5"``, ``"1.0"``, ``"2.0"``.
 
+By history (:func:`bench_prediction_by_history`): the same tracks and observations, each
+predictor fed from the track's first observation; right after the observation that ends
+``L`` s of history (:data:`HISTORIES_S`: 0.4, 1, 2 and 4.8 s, the LSTM's longest window),
+it predicts ``horizon_s`` (default 1 s) ahead: one error per track and history length.
+Result ``{"<predictor>": {"<motion>": {"<history_s>": {"mean_mm": x, "p95_mm": y}}}}``.
+
 Measured with the shipped weights (``n_tracks=20``, ``seed=0``), mean / p95 mm::
 
     noise 0 mm     linear     varyspeed  circular   sinusoid   zmotion
@@ -84,6 +90,9 @@ PREDICTORS = ("cv", "kf", "lstm")
 
 HORIZONS_S = (0.5, 1.0, 2.0)
 """Horizons (s) reported in the JSON."""
+
+HISTORIES_S = (0.4, 1.0, 2.0, 4.8)
+"""History lengths (s) of :func:`bench_prediction_by_history`."""
 
 PLOT_FLOOR_MM = 0.01
 PLOT_HORIZONS_S = (0.2, 0.4, 0.5, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0)
@@ -142,6 +151,40 @@ def prediction_errors(
     return out
 
 
+def history_errors(
+    predictor: Predictor,
+    motion: ConveyorMotion,
+    obs_t: np.ndarray,
+    obs_poses: np.ndarray,
+    histories: np.ndarray,
+    horizon_s: float,
+) -> list[np.ndarray]:
+    """Errors (m), one array (0 or 1 element) per history length of ``histories`` (s):
+    ``predictor`` fed ``obs_poses`` (N, 7) at ``obs_t`` (N,) from the first, predicting
+    ``horizon_s`` ahead right after the observation ``histories[k]`` after the first,
+    kept when the target time is on the path."""
+    predictor.reset()
+    out: list[np.ndarray] = [np.zeros(0) for _ in histories]
+    for t, pose in zip(obs_t, obs_poses, strict=True):
+        predictor.update(float(t), pose)
+        at = np.flatnonzero(np.abs(histories - (t - obs_t[0])) < 1e-6)
+        if at.size and t + horizon_s <= motion.duration + 1e-9:
+            guess = predictor.predict(horizon_s).position
+            out[int(at[0])] = np.array([np.linalg.norm(guess - motion.position(t + horizon_s))])
+    return out
+
+
+def _observations(motion_name: str, mi: int, ti: int, task, noise_mm: float, seed: int):
+    """The track's motion, observation times (s) and poses (N, 7): the pad centre every
+    1 / RATE_HZ s with ``noise_mm`` of Gaussian noise per axis, the task's object yaw."""
+    motion = ConveyorMotion(task)
+    t = np.arange(0.0, motion.duration + 1e-9, 1.0 / RATE_HZ)
+    rng = np.random.default_rng([seed, mi, ti, int(round(noise_mm * 1000))])
+    p = motion.position(t) + rng.standard_normal((t.size, 3)) * (noise_mm / 1000.0)
+    q = np.broadcast_to(yaw_quat(task.object_yaw_rad), (t.size, 4))
+    return motion, t, np.concatenate([p, q], axis=1)
+
+
 def _tracks(motion_name: str, n_tracks: int, seed: int) -> list:
     n_ur5 = (n_tracks + 1) // 2
     counts = {"ur5": n_ur5, "mico": n_tracks - n_ur5}
@@ -162,12 +205,7 @@ def _run(
     }
     for mi, motion_name in enumerate(MOTIONS):
         for ti, task in enumerate(_tracks(motion_name, n_tracks, seed)):
-            motion = ConveyorMotion(task)
-            t = np.arange(0.0, motion.duration + 1e-9, 1.0 / RATE_HZ)
-            rng = np.random.default_rng([seed, mi, ti, int(round(noise_mm * 1000))])
-            p = motion.position(t) + rng.standard_normal((t.size, 3)) * (noise_mm / 1000.0)
-            q = np.broadcast_to(yaw_quat(task.object_yaw_rad), (t.size, 4))
-            poses = np.concatenate([p, q], axis=1)
+            motion, t, poses = _observations(motion_name, mi, ti, task, noise_mm, seed)
             for name, pred in predictors.items():
                 errs = prediction_errors(pred, motion, t, poses, horizons)
                 for j, e in enumerate(errs):
@@ -218,6 +256,36 @@ def bench_prediction(
     if png:
         _plot(pooled, horizons, noise_mm, n_tracks, png)
     return result
+
+
+def bench_prediction_by_history(
+    noise_mm: float = 0,
+    horizon_s: float = 1.0,
+    n_tracks: int = 20,
+    seed: int = 0,
+    weights_dir: Path | str | None = None,
+) -> dict:
+    """Position errors (mm) of cv, kf and lstm ``horizon_s`` ahead per motion type and
+    history length (:data:`HISTORIES_S`); the protocol is in the module docstring."""
+    noise_mm = float(noise_mm)
+    wd = None if weights_dir is None else Path(weights_dir)
+    histories = np.asarray(HISTORIES_S, float)
+    predictors = {name: f() for name, f in _factories(noise_mm, wd).items()}
+    pooled = {p: {m: [[] for _ in histories] for m in MOTIONS} for p in PREDICTORS}
+    for mi, motion_name in enumerate(MOTIONS):
+        for ti, task in enumerate(_tracks(motion_name, int(n_tracks), int(seed))):
+            motion, t, poses = _observations(motion_name, mi, ti, task, noise_mm, int(seed))
+            for name, pred in predictors.items():
+                errs = history_errors(pred, motion, t, poses, histories, float(horizon_s))
+                for k, e in enumerate(errs):
+                    pooled[name][motion_name][k].append(e)
+    return {
+        p: {
+            m: {f"{h:.1f}": _stats(np.concatenate(per_l[k])) for k, h in enumerate(HISTORIES_S)}
+            for m, per_l in per_m.items()
+        }
+        for p, per_m in pooled.items()
+    }
 
 
 def _plot(pooled: dict, horizons: np.ndarray, noise_mm: float, n_tracks: int, png: str) -> None:
