@@ -178,6 +178,7 @@ def test_the_files_written_per_protocol(db, tmp_path):
             ("table1", "md"),
             ("table1", "csv"),
             ("per_object", "md"),
+            ("outcomes", "md"),
             ("timing", "md"),
             ("fig6", "png"),
         ]
@@ -277,3 +278,25 @@ def test_success_by_distance_in_five_bins(tmp_path):
     assert "| method | 0.30–0.40 m | 0.40–0.50 m |" in section
     assert "| rm | 1.00 (1) | – | – | – | 0.00 (1) |" in section
     assert "| baseline | 0.00 (1) | – | – | 1.00 (1) | 0.00 (1) |" in section
+
+
+def test_outcomes_count_how_each_cell_ended():
+    from dyngrasp.bench.report import outcomes_markdown
+
+    rows = [
+        _row("rm"),
+        _row("rm", success=False, reason="timeout", grasp=None, sim=20.0),
+        _row("rm", success=False, reason="knocked_over", grasp=None),
+        _row("rm", success=False, reason="knocked_over", grasp=7.0),
+        {**_row("baseline", success=False, reason="timeout", grasp=None), "num_grasp_switches": 4},
+    ]
+    lines = outcomes_markdown(rows).splitlines()
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    assert head[:6] == ["robot", "scenario", "method", "n", "ok", "knocked_over"]
+    cells = {
+        ln.split("|")[3].strip(): [c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:]
+    }
+    rm = dict(zip(head, cells["rm"], strict=True))
+    assert (rm["n"], rm["ok"], rm["knocked_over"], rm["timeout"]) == ("4", "1", "2", "1")
+    assert (rm["approached"], rm["knocked over before"]) == ("2", "1")
+    assert dict(zip(head, cells["baseline"], strict=True))["switches"] == "4.0"

@@ -409,6 +409,36 @@ def table1_csv(table: dict, protocol: str) -> str:
     return buf.getvalue()
 
 
+def outcomes_markdown(rows: list[dict]) -> str:
+    """Per robot, scenario and method: how the trials ended (each failure reason's count,
+    ``ok`` the successes), how many started the final approach, how many were knocked
+    over before it, and the mean grasp switches and replans per trial: what a cell's
+    success is made of."""
+    groups: dict = defaultdict(list)
+    for r in rows:
+        groups[(r["robot"], r["scenario"], r["method"])].append(r)
+    reasons = sorted({r["failure_reason"] or "ok" for r in rows}, key=lambda x: (x != "ok", x))
+    lines = [
+        "| robot | scenario | method | n | "
+        + " | ".join(reasons)
+        + " | approached | knocked over before | switches | replans |",
+        "|---" * (len(reasons) + 8) + "|",
+    ]
+    order = {s: i for i, s in enumerate(SCENARIOS)}
+    for (robot, scen, method), rs in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99), kv[0][2])
+    ):
+        counts = [sum((r["failure_reason"] or "ok") == x for r in rs) for x in reasons]
+        approached = sum(r["grasp_time_s"] is not None for r in rs)
+        early = sum(r["failure_reason"] == "knocked_over" and r["grasp_time_s"] is None for r in rs)
+        switches = np.mean([r.get("num_grasp_switches", 0) for r in rs])
+        replans = np.mean([r.get("num_replans", 0) for r in rs])
+        cells = [robot, scen, method, str(len(rs)), *map(str, counts)]
+        cells += [str(approached), str(early), f"{switches:.1f}", f"{replans:.1f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def per_object_markdown(rows: list[dict]) -> str:
     """Per robot, scenario, method and object: success, both grasp times (s), n, version."""
     t = summarise(rows, ("robot", "scenario", "method", "object"))
@@ -524,11 +554,12 @@ def fig6(rows: list[dict], png: Path, bins: int = 5, protocol: str | None = None
 
 def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> list[Path]:
     """Write one protocol's table1_<p>.md, table1_<p>.csv, per_object_<p>.md,
-    timing_<p>.md and fig6_<p>.png into ``out``; returns their paths."""
+    outcomes_<p>.md, timing_<p>.md and fig6_<p>.png into ``out``; returns their paths."""
     files = {
         "table1": out / f"table1_{protocol}.md",
         "csv": out / f"table1_{protocol}.csv",
         "per_object": out / f"per_object_{protocol}.md",
+        "outcomes": out / f"outcomes_{protocol}.md",
         "timing": out / f"timing_{protocol}.md",
         "fig6": out / f"fig6_{protocol}.png",
     }
@@ -538,6 +569,10 @@ def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> l
     atomic_write_text(
         files["per_object"],
         f"# Per object, protocol `{protocol}` ({versions})\n\n" + per_object_markdown(rows),
+    )
+    atomic_write_text(
+        files["outcomes"],
+        f"# How the trials ended, protocol `{protocol}` ({versions})\n\n" + outcomes_markdown(rows),
     )
     atomic_write_text(
         files["timing"],
