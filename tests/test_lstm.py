@@ -141,10 +141,10 @@ def test_missing_weights_raise_dyngrasp_error(tmp_path):
 def test_make_predictor_lstm():
     p = make_predictor("lstm")
     assert isinstance(p, LSTMPredictor) and p.variant == "clean"
-    assert (p.model.window, p.model.min_window) == (25, 25)
+    assert (p.model.window, p.model.min_window) == (25, 3)
     assert p.model.params["lstm_w_ih"].dtype == np.float32
     q = make_predictor("lstm", noise_m=0.005)
-    assert q.variant == "noisy" and (q.model.window, q.model.min_window) == (50, 10)
+    assert q.variant == "noisy" and (q.model.window, q.model.min_window) == (50, 3)
 
 
 def _track_errors(task, horizons, noise_m=0.0, seed=0, warmup_s=5.0):
@@ -171,7 +171,7 @@ def test_lstm_on_noise_free_line_and_circle():
     line = sample_tasks("ur5", "linear", ["cube"], 1, seed=5)[0]
     errs, sources = _track_errors(line, horizons)
     assert sources[0] == "kf" and sources[-1] == "lstm"
-    assert sources.index("lstm") == 24
+    assert sources.index("lstm") == 2  # from the third observation (0.4 s of history)
     assert errs[1.0].mean() < LINE_1S_M and errs[2.0].mean() < LINE_2S_M
     circle = sample_tasks("ur5", "circular", ["cube"], 1, seed=5)[0]
     errs, _ = _track_errors(circle, horizons)
@@ -182,7 +182,7 @@ def test_lstm_on_noisy_line_and_circle():
     horizons = (1.0, 2.0)
     line = sample_tasks("ur5", "linear", ["cube"], 1, seed=5)[0]
     errs, sources = _track_errors(line, horizons, noise_m=0.005, seed=1)
-    assert sources.index("lstm") == 9
+    assert sources.index("lstm") == 2
     assert errs[1.0].mean() < NOISY_LINE_1S_M and errs[2.0].mean() < NOISY_LINE_2S_M
     circle = sample_tasks("ur5", "circular", ["cube"], 1, seed=5)[0]
     errs, _ = _track_errors(circle, horizons, noise_m=0.005, seed=1)

@@ -86,8 +86,9 @@ def test_quick_build_end_to_end(tmp_path):
 
 def test_errors_by_history_length():
     """One error per track and history length; the finite difference is exact on a
-    noise-free line from its second observation on, and the LSTM answers like its Kalman
-    fallback before its window fills (so at 0.4 s of history the two agree)."""
+    noise-free line from its second observation on; the shipped LSTM, answering from the
+    third observation, predicts circles and sinusoids 1 s ahead from 1 s of history at
+    least as well as the Kalman filter (issue 25's measure)."""
     from dyngrasp.prediction.bench import HISTORIES_S, bench_prediction_by_history
 
     result = bench_prediction_by_history(noise_mm=0, horizon_s=1.0, n_tracks=2, seed=0)
@@ -97,4 +98,4 @@ def test_errors_by_history_length():
             assert list(by_h) == keys, (name, motion)
     assert all(result["cv"]["linear"][k]["mean_mm"] < 1e-6 for k in keys)
     for motion in ("circular", "sinusoid"):
-        assert result["lstm"][motion]["0.4"] == result["kf"][motion]["0.4"]
+        assert result["lstm"][motion]["1.0"]["mean_mm"] <= result["kf"][motion]["1.0"]["mean_mm"]

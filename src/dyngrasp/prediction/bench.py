@@ -42,20 +42,28 @@ Measured with the shipped weights (``n_tracks=20``, ``seed=0``), mean / p95 mm::
     noise 0 mm     linear     varyspeed  circular   sinusoid   zmotion
     kf    1 s      0.00/0.00  0.00/0.00  0.26/0.58  1.11/1.78  0.00/0.00
           2 s      0.00/0.00  0.00/0.00  0.76/1.72  3.26/5.28  0.00/0.00
-    lstm  1 s      0.13/0.14  0.24/0.48  0.17/0.27  0.27/0.69  0.22/0.45
-          2 s      0.23/0.25  0.83/1.25  0.31/0.45  0.77/2.66  0.31/0.54
+    lstm  1 s      0.16/0.19  0.19/0.68  0.10/0.13  0.19/0.45  0.20/0.33
+          2 s      0.31/0.43  0.48/1.38  0.21/0.49  0.52/1.04  0.33/0.55
     noise 5 mm
     kf    1 s      5.79/10.2  5.69/10.1  5.92/10.4  7.78/13.2  5.76/10.1
           2 s      8.85/15.9  8.65/15.7  9.17/16.0  13.9/23.5  8.71/15.5
-    lstm  1 s      5.04/10.1  5.21/10.3  5.27/10.1  5.51/10.8  5.29/9.97
-          2 s      6.09/12.6  7.07/14.5  6.81/13.5  7.52/16.4  6.01/11.4
+    lstm  1 s      3.46/6.88  4.05/7.94  3.87/7.54  4.34/8.83  3.91/6.99
+          2 s      4.84/10.2  5.99/12.2  5.33/10.7  6.34/13.9  4.89/9.25
 
 The LSTM beats the matched Kalman filter on circles and sinusoids at 1 and 2 s at both
-noise levels, and under 5 mm noise on every motion at 1 and 2 s. It loses where the
+noise levels, and under 5 mm noise on every motion at 0.5, 1 and 2 s. It loses where the
 filter's model is exact (noise-free lines, ramps and vertical drift: a bias of 0.1 to
-0.8 mm) and at 0.5 s under 5 mm noise except on sinusoids (4.8-5.1 against 4.5-4.6
-mm). ``cv`` (no
-filtering) is exact on noise-free lines and 62 mm off at 1 s under 5 mm noise.
+0.5 mm). ``cv`` (no filtering) is exact on noise-free lines and 62 mm off at 1 s under
+5 mm noise.
+
+By history, 1 s ahead (mean mm after 0.4 / 1 / 2 / 4.8 s of history)::
+
+    noise 0 mm  circular                  sinusoid
+    kf          1.21 / 1.22 / 0.23 / 0.29  0.35 / 0.72 / 0.96 / 1.50
+    lstm        1.09 / 0.24 / 0.20 / 0.10  0.30 / 0.35 / 0.38 / 0.23
+    noise 5 mm
+    kf          27.8 / 15.4 / 9.45 / 8.89  38.2 / 14.5 / 9.83 / 10.0
+    lstm        17.0 / 12.2 / 7.91 / 6.18  23.1 / 11.3 / 7.19 / 8.57
 """
 
 from __future__ import annotations

@@ -10,9 +10,9 @@ batched over windows (:func:`lstm_forward`, :meth:`LSTMModel.predict_windows`).
 
 Weight sets (:data:`VARIANTS`), chosen by the expected observation noise
 (:func:`variant_for_noise`), as a Kalman filter's measurement noise is matched to it:
-``clean`` (noise below 0.5 mm; the simulator's exact poses) reads windows of 25 steps
-(4.8 s); ``noisy`` (0.5 mm and more; trained on 1 to 6 mm) reads 10 to 50 steps (1.8 to
-9.8 s), the longer the better, as long windows average the noise down. The threshold is
+``clean`` (noise below 0.5 mm; the simulator's exact poses) reads windows of 3 to 25 steps
+(0.4 to 4.8 s); ``noisy`` (0.5 mm and more; trained on 1 to 6 mm) reads 3 to 50 steps
+(0.4 to 9.8 s), the longer the better, as long windows average the noise down. The threshold is
 where the benchmark's errors cross: at 0.25 mm noise the ``clean`` weights are better on
 lines, at 0.5 mm the ``noisy`` ones are better on every motion type at 1 s.
 
@@ -41,8 +41,8 @@ history by linear interpolation at ``t_last - j dt``, so observations may arrive
 rate or with jitter; it reaches back as many whole steps as the history covers (at
 most the model's ``window``), and never across a gap between observations longer than
 :attr:`LSTMPredictor.max_gap_s` (0.5 s). While fewer than the model's ``min_window``
-steps are available (25 for ``clean``: the first 4.8 s; 10 for ``noisy``: 1.8 s, and
-again after a gap), predictions come from an internal constant-acceleration Kalman
+steps are available (3 for both: the first two observations, and again after a gap),
+predictions come from an internal constant-acceleration Kalman
 filter fed the same observations, with measurement noise ``max(noise_m, 0.5 mm)``
 (:meth:`LSTMPredictor.source` says which one answers). :meth:`LSTMPredictor.velocity`
 is always that Kalman filter's estimate: smoother than a difference of the network's

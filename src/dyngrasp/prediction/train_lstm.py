@@ -20,12 +20,21 @@ one), and a mixture weighted towards the clean samples was still at 13 mm under 
 after 6 epochs (the noisy samples' irreducible error otherwise drowns the clean ones' sub-millimetre
 errors):
 
-* ``clean`` (simulation poses): windows of 25 steps (4.8 s); half the samples
-  noise-free, half with Gaussian noise of std uniform in [0, 1] mm.
-* ``noisy`` (real pose estimates): windows of 10 to 50 steps (1.8 to 9.8 s: longer
-  windows average noise down; half the batches use the full 50, the others a length
-  uniform in 10..50, so the network predicts from 1.8 s of history on); noise std
-  uniform in [1, 6] mm.
+* ``clean`` (simulation poses): windows of 3 to 25 steps (0.4 to 4.8 s); a quarter of
+  the batches use the full 25, the others a length uniform in 3..25, so the network
+  predicts from the third observation on; half the samples noise-free, half with
+  Gaussian noise of std uniform in [0, 1] mm; 30 epochs.
+* ``noisy`` (real pose estimates): windows of 3 to 50 steps (0.4 to 9.8 s: longer
+  windows average noise down); a quarter of the batches at the full 50, the others a
+  length uniform in 3..50; noise std uniform in [1, 6] mm; 16 epochs.
+
+Short windows matter: a trial's grasp is often planned 2 s into it, before a long
+window has filled, and the Kalman filter answers until the network can. Trained on full
+windows only (25 steps, 6 epochs), the ``clean`` network answered after 4.8 s; with
+windows from 3 steps, half the batches full and 6 epochs, it lost to the filter at 1 s
+of history (circles 1.37 against 1.22 mm, 1 s ahead); a quarter full and 30 epochs beat
+it at every history length on circles and sinusoids (``dyngrasp bench prediction --by
+history``).
 
 Both predict from the window's last point (``origin='last'``); the window's mean as
 origin (:data:`~dyngrasp.prediction.lstm.ORIGINS`), optionally with the current
@@ -127,13 +136,13 @@ class TrainConfig:
 
 
 CONFIGS: dict[str, TrainConfig] = {
-    "clean": TrainConfig(),
+    "clean": TrainConfig(min_window=3, p_full_window=0.25, epochs=30),
     "noisy": TrainConfig(
         variant="noisy",
         window=50,
-        min_window=10,
-        p_full_window=0.5,
-        epochs=8,
+        min_window=3,
+        p_full_window=0.25,
+        epochs=16,
         noise_min_m=0.001,
         noise_max_m=0.006,
         p_clean=0.0,
