@@ -402,11 +402,16 @@ def preset(protocol: str) -> dict[str, Any]:
     return {**defaults(), **PROTOCOLS[protocol], "protocol": protocol}
 
 
+def protocol_name(values: Mapping[str, Any] | None) -> str:
+    """The protocol options ``values`` name (absent: the default, ``dyngrasp``), whether
+    or not they depart from its preset."""
+    return (values or {}).get("protocol", option("protocol").default)
+
+
 def with_protocol(values: Mapping[str, Any]) -> dict[str, Any]:
     """``values`` over the preset of their ``protocol`` (default ``dyngrasp``): what a
     command line's options mean, every option given."""
-    name = values.get("protocol", option("protocol").default)
-    return {**preset(name), **check_values(values)}
+    return {**preset(protocol_name(values)), **check_values(values)}
 
 
 def inert_options(given: Mapping[str, Any], values: Mapping[str, Any]) -> list[str]:
@@ -434,7 +439,7 @@ def departures(values: Mapping[str, Any] | None) -> set[str]:
     count as departures."""
     values = dict(values or {})
     out = {k for k in values if k not in _BY_NAME}
-    name = values.get("protocol", option("protocol").default)
+    name = protocol_name(values)
     if name not in PROTOCOLS:
         return out | {"protocol"}
     base = preset(name)
@@ -446,10 +451,7 @@ def departures(values: Mapping[str, Any] | None) -> set[str]:
 def protocol_of(values: Mapping[str, Any] | None) -> str | None:
     """The protocol a result row's options (``values``) ran, or None where they depart
     from its preset (a factor study, not a protocol's table)."""
-    values = dict(values or {})
-    if departures(values):
-        return None
-    return values.get("protocol", option("protocol").default)
+    return None if departures(values) else protocol_name(values)
 
 
 def _perception(self):

@@ -20,7 +20,15 @@ import numpy as np
 
 from dyngrasp.bench.report import mixed_marker, summarise
 from dyngrasp.files import atomic_write, atomic_write_text
-from dyngrasp.options import PROTOCOLS, defaults, departures, option, preset, protocol_of
+from dyngrasp.options import (
+    PROTOCOLS,
+    defaults,
+    departures,
+    option,
+    preset,
+    protocol_name,
+    protocol_of,
+)
 
 DEFAULT_PROTOCOL: str = option("protocol").default
 """The protocol the curves vary from, and whose rows are their point at the preset."""
@@ -28,7 +36,7 @@ DEFAULT_PROTOCOL: str = option("protocol").default
 
 def base_protocol(row: dict) -> str:
     """The protocol ``row``'s options name (absent: the default), departures or not."""
-    return str((row.get("options") or {}).get("protocol", DEFAULT_PROTOCOL))
+    return str(protocol_name(row.get("options")))
 
 
 def options_of(row: dict) -> dict:
