@@ -102,3 +102,24 @@ def test_rankings_are_what_they_say():
     again = RandomRanker().rank(grasps, pose, vel, np.random.default_rng(1))
     assert len(set(drawn.tolist())) == 10 and drawn.tolist() == again.tolist()
     assert AllGrasps().rank(grasps, pose, vel, rng, size=3).tolist() == list(range(len(grasps)))
+
+
+def test_a_ranking_carries_the_scores_that_ordered_it():
+    robot = get_robot("ur5")
+    grasps = load_grasp_database("ur5", "sugar_box")
+    pose, vel = Pose((0.5, 0.1, 0.05)), np.array([0.03, 0.0, 0.0])
+    rng = np.random.default_rng(0)
+    reach, motion = ReachabilityRanker(robot), MotionAwareRanker(robot, "sugar_box")
+    merged = MergedRanker([reach, motion])
+    ranking = merged.ranked(grasps, pose, vel, rng)
+    np.testing.assert_array_equal(ranking.indices, merged.rank(grasps, pose, vel, rng))
+    assert set(ranking.scores) == {"reachability", "motion_aware"}
+    obj = pose.matrix()
+    for ranker in (reach, motion):
+        np.testing.assert_array_equal(
+            ranking.scores[ranker.score_name], ranker.scores(grasps, obj, vel)[ranking.indices]
+        )
+        alone = ranker.ranked(grasps, pose, vel, rng)
+        np.testing.assert_array_equal(alone.indices, ranker.rank(grasps, pose, vel, rng))
+        assert np.all(np.diff(alone.scores[ranker.score_name]) <= 0)  # best first
+    assert RandomRanker().ranked(grasps, pose, vel, rng).scores == {}

@@ -4,7 +4,9 @@ Each ranker answers :meth:`GraspRanker.rank` with the indices of at most ``size`
 of a grasp set, given the predicted object pose, the object's *estimated* velocity (m/s,
 world frame, from the predictor: never the true conveyor) and the trial's random
 generator. ``charged`` says whether the budget clock charges the ranking (the paper's
-0.135 s; a random draw or trying every grasp costs nothing).
+0.135 s; a random draw or trying every grasp costs nothing). :meth:`GraspRanker.ranked`
+answers the same indices with the scores that ordered them (:class:`Ranking`), for a
+cycle's record.
 
 * :class:`ReachabilityRanker`: by the reachability map's value at each grasp's TCP pose;
 * :class:`MotionAwareRanker`: by the motion-aware quality network at the estimated motion;
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,11 +34,31 @@ from dyngrasp.robots import RobotSpec
 FILTER_SIZE = 10
 
 
+@dataclass(frozen=True)
+class Ranking:
+    """A ranker's answer: grasp ``indices`` (K,) best first, and per score that ordered
+    them (:attr:`ScoredRanker.score_name`) the score (K,) of each of those grasps."""
+
+    indices: np.ndarray
+    scores: dict[str, np.ndarray] = field(default_factory=dict)
+
+
 class GraspRanker(ABC):
     """The grasps to try this cycle, best first."""
 
     #: Does the budget clock charge this ranking (0.135 s)?
     charged: bool = False
+
+    def ranked(
+        self,
+        grasps: GraspSet,
+        pose: Pose,
+        velocity: np.ndarray,
+        rng: np.random.Generator,
+        size: int = FILTER_SIZE,
+    ) -> Ranking:
+        """:meth:`rank`'s indices with their scores (none for an unscored ranking)."""
+        return Ranking(np.asarray(self.rank(grasps, pose, velocity, rng, size)))
 
     @abstractmethod
     def rank(
@@ -54,6 +76,8 @@ class ScoredRanker(GraspRanker):
     """A ranking by a score per grasp, highest first (ties in database order)."""
 
     charged = True
+    #: The score's name in a :class:`Ranking` (and in a trial recording).
+    score_name: str = "score"
 
     @abstractmethod
     def scores(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -61,14 +85,26 @@ class ScoredRanker(GraspRanker):
 
     def order(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """Every grasp index, best first."""
-        return np.argsort(-self.scores(grasps, obj, velocity), kind="stable")
+        return _order(self.scores(grasps, obj, velocity))
 
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
-        return self.order(grasps, pose.matrix(), velocity)[:size]
+        return self.ranked(grasps, pose, velocity, rng, size).indices
+
+    def ranked(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> Ranking:
+        s = self.scores(grasps, pose.matrix(), velocity)
+        idx = _order(s)[:size]
+        return Ranking(idx, {self.score_name: np.asarray(s)[idx]})
+
+
+def _order(scores: np.ndarray) -> np.ndarray:
+    """Indices of ``scores`` from highest to lowest (ties in index order)."""
+    return np.argsort(-np.asarray(scores), kind="stable")
 
 
 class ReachabilityRanker(ScoredRanker):
     """By the robot's reachability map at each grasp's TCP pose."""
+
+    score_name = "reachability"
 
     def __init__(self, robot: RobotSpec) -> None:
         from dyngrasp.reachability.lookup import ReachabilityMap
@@ -84,6 +120,8 @@ class ReachabilityRanker(ScoredRanker):
 class MotionAwareRanker(ScoredRanker):
     """By the motion-aware quality network of the robot's gripper and the object, at the
     estimated planar speed and direction of motion (object frame)."""
+
+    score_name = "motion_aware"
 
     def __init__(self, robot: RobotSpec, object_name: str) -> None:
         from dyngrasp.quality.model import MotionAwareModel
@@ -106,8 +144,16 @@ class MergedRanker(GraspRanker):
         self.rankers = rankers
 
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        return self.ranked(grasps, pose, velocity, rng, size).indices
+
+    def ranked(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> Ranking:
+        """The merged indices with every ranker's score of each of them."""
         obj = pose.matrix()
-        return merge_top([r.order(grasps, obj, velocity) for r in self.rankers], size)
+        scores = [np.asarray(r.scores(grasps, obj, velocity)) for r in self.rankers]
+        idx = merge_top([_order(s) for s in scores], size)
+        return Ranking(
+            idx, {r.score_name: s[idx] for r, s in zip(self.rankers, scores, strict=True)}
+        )
 
 
 class RandomRanker(GraspRanker):
