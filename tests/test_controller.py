@@ -29,7 +29,9 @@ from dyngrasp.motions import sample_tasks
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import (
+    CYCLE_PARTS,
     IK_RETRY_S,
+    TRACE_PATH_S,
     ArmState,
     ControllerConfig,
     DynamicGraspController,
@@ -401,6 +403,37 @@ def approach(request):
     approaching = [k for k, (_, cmd, _) in enumerate(log) if cmd.status is Status.APPROACHING]
     assert len(approaching) == 1, [cmd.status for _, cmd, _ in log]
     return ctrl, obj, log, approaching[0]
+
+
+def test_a_computing_cycle_traces_what_it_saw_and_decided():
+    grasps = grasp_set(UR5, [top_grasp(), side_grasp()])
+    ctrl = _fake_controller(grasps, predictor="cv", ranker=FixedRanker([1, 0]))
+    obj = _moving(CUBE_AT, (0.0, 0.03, 0.0))
+    assert ctrl.cycle(_at_home(0.0)).trace is None  # WAITING computes nothing
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    cmd = ctrl.cycle(_at_home(0.1))
+    tr = cmd.trace
+    assert cmd.status is Status.TRACKING and tr.t == 0.1
+    np.testing.assert_allclose(tr.estimate[:3], obj(0.0).position, atol=1e-9)
+    # the path predicted from the cycle's time on, and the pose aimed at (2 s past the
+    # latest observation)
+    assert tr.predicted_path.shape == (len(TRACE_PATH_S), 7)
+    for h, row in zip(TRACE_PATH_S, tr.predicted_path, strict=True):
+        np.testing.assert_allclose(row[:3], obj(0.1 + h).position, atol=1e-9)
+    assert tr.predicted_t == pytest.approx(2.0)
+    np.testing.assert_allclose(tr.predicted[:3], obj(2.0).position, atol=1e-9)
+    # the ranking as the ranker gave it (no scores), with its TCP poses there
+    assert tr.ranked.tolist() == [1, 0] and tr.scores == {}
+    want = obj(2.0).matrix() @ grasps.grasps[[1, 0]]
+    np.testing.assert_allclose(tr.ranked_tcp[:, :3], want[:, :3, 3], atol=1e-9)
+    assert tr.chosen == ctrl.current
+    np.testing.assert_allclose(tr.pregrasp, ctrl.planned_pregrasp, atol=1e-12)
+    np.testing.assert_allclose(tr.q_pre, ctrl.planned_q_pre, atol=1e-12)
+    assert tr.can_grasp is False and tr.cangrasp_m is None  # no grasp chosen before
+    assert tr.cycle_ms == ctrl.stats.cycle_ms[-1] and set(tr.parts_ms) == set(CYCLE_PARTS)
+    later = ctrl.cycle(_at_home(0.2)).trace
+    assert later.cangrasp_m > 0 and later.cangrasp_deg >= 0
 
 
 def test_statuses_run_waiting_tracking_approaching_done(approach):

@@ -8,7 +8,8 @@ simulator, so a real robot driver can drive it the same way. Two entry points:
 * :meth:`DynamicGraspController.cycle` runs one iteration of the loop on the latest arm
   state and returns a :class:`Command`: a trajectory (absolute times) that replaces the
   one being executed once the cycle's charged computation time has passed, and when to
-  close the hand.
+  close the hand, and, for a cycle that computed, a :class:`CycleTrace` of what it saw
+  and decided (for recording and display; the controller never reads it back).
 
 One tracking cycle: predict the object pose ``t`` ahead (t = 2/1/0 s as the end effector
 is more than 0.3 m / 0.1-0.3 m / under 0.1 m from the planned pre-grasp), convert the
@@ -26,7 +27,7 @@ finger speed (the paper's t'' = 0.1 s is shorter than any real parallel gripper 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import numpy as np
@@ -56,6 +57,10 @@ from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
 #: The original code's closing time (s) in its final approach: the hand closes over
 #: 0.2 s while following the object (the paper's t'' = 0.1 s).
 JOINT_LINEAR_CLOSE_S = 0.2
+
+#: The horizons (s after the cycle's time) of a :class:`CycleTrace`'s predicted path: the
+#: far horizon of the 2/1/0 s rule, every 0.1 s.
+TRACE_PATH_S = np.linspace(0.0, 2.0, 21)
 
 IK_RETRY_S = 1.0
 """A target that random IK seeds did not solve gets random seeds again after this long (s);
@@ -96,18 +101,59 @@ class Status(StrEnum):
         return self in (Status.TRACKING, Status.PLAN_FAILED, Status.PATH_BLOCKED)
 
 
+@dataclass
+class CycleTrace:
+    """What one computing cycle saw and decided: the record a viewer shows. Poses are in
+    the world (robot base) frame, xyzw quaternions; times in s of simulated time.
+
+    ``t``: the cycle's time. ``estimate``: the object pose (7,) the predictor gives for
+    its latest observation. ``predicted_path``: the predicted object poses (H, 7) at
+    ``t + TRACE_PATH_S``. ``can_grasp``: whether CANGRASP held; ``cangrasp_m`` /
+    ``cangrasp_deg``: the TCP's distance (m) and angle (degrees) to the chosen grasp's
+    CANGRASP frame (None before a grasp is chosen). ``predicted``: the object pose (7,)
+    the tracking aimed at, predicted for ``predicted_t``. ``ranked``: the grasp indices
+    the ranker gave (best first), ``ranked_tcp`` their TCP poses (R, 7) at ``predicted``;
+    ``scores``: per score name (:attr:`~dyngrasp.pipeline.rankers.ScoredRanker.score_name`)
+    the score (R,) of each. ``chosen``: the grasp PICKGRASP chose (None: none
+    reachable), with its ``grasp`` and ``pregrasp`` TCP poses (4, 4) at ``predicted`` and
+    the pre-grasp's IK ``q_pre`` (rad); in a cycle that starts the final approach, the
+    grasp it closes on, at the pose predicted for the closing, and the pre-grasp at the
+    estimated present pose. ``cycle_ms`` and ``parts_ms``: the cycle's wall time (ms), in
+    all and per :data:`CYCLE_PARTS`."""
+
+    t: float
+    estimate: np.ndarray
+    predicted_path: np.ndarray | None = None
+    can_grasp: bool = False
+    cangrasp_m: float | None = None
+    cangrasp_deg: float | None = None
+    predicted: np.ndarray | None = None
+    predicted_t: float | None = None
+    ranked: np.ndarray | None = None
+    ranked_tcp: np.ndarray | None = None
+    scores: dict[str, np.ndarray] = field(default_factory=dict)
+    chosen: int | None = None
+    grasp: np.ndarray | None = None
+    pregrasp: np.ndarray | None = None
+    q_pre: np.ndarray | None = None
+    cycle_ms: float = 0.0
+    parts_ms: dict[str, float] = field(default_factory=dict)
+
+
 @dataclass(frozen=True)
 class Command:
     """What a cycle decided, and why (``status``). ``trajectory`` (absolute times; None:
     keep the current one) replaces the current one ``compute_s`` seconds after the
     observation; ``close_at`` (s) is when to close the hand; ``done_at`` (s) is when the
-    grasp attempt is over and success can be judged."""
+    grasp attempt is over and success can be judged. ``trace``: what a computing cycle
+    saw and decided (None for WAITING and DONE)."""
 
     compute_s: float
     status: Status
     trajectory: JointTrajectory | None = None
     close_at: float | None = None
     done_at: float | None = None
+    trace: CycleTrace | None = None
 
 
 #: The parts of a cycle's wall time (:attr:`ControllerStats.cycle_parts_ms`): CANGRASP
@@ -180,6 +226,8 @@ class DynamicGraspController:
         self._ik_failed_at: dict[tuple[int, bool], float] = {}
         """When (s) random IK seeds last failed on a target; retried after ``IK_RETRY_S``."""
         self.stats = ControllerStats()
+        self._trace = CycleTrace(0.0, np.full(7, np.nan))
+        """The trace the running cycle fills in (:class:`CycleTrace`)."""
         self.phase = "track"
         self.current: int | None = None
         self.planned_pregrasp: np.ndarray | None = None
@@ -223,6 +271,7 @@ class DynamicGraspController:
             return Command(compute_s=0.0, status=Status.WAITING)
         wall0 = time.perf_counter()
         self._parts = dict.fromkeys(CYCLE_PARTS, 0.0)
+        self._trace = CycleTrace(arm.t, np.asarray(self.predictor.predict_many([0.0])[0]))
         self.clock.start_cycle()
         self.stats.num_cycles += 1
         can_grasp = self._can_grasp(arm)
@@ -234,7 +283,13 @@ class DynamicGraspController:
         self.stats.cycle_parts_ms.append({k: 1e3 * v for k, v in self._parts.items()})
         key = cmd.status.value
         self.stats.statuses[key] = self.stats.statuses.get(key, 0) + 1
-        return cmd
+        trace = self._trace
+        trace.can_grasp = can_grasp
+        trace.cycle_ms = self.stats.cycle_ms[-1]
+        trace.parts_ms = self.stats.cycle_parts_ms[-1]
+        horizons = np.maximum(0.0, arm.t + TRACE_PATH_S - self.predictor.last_time)
+        trace.predicted_path = np.asarray(self.predictor.predict_many(horizons))
+        return replace(cmd, trace=trace)
 
     def _lap(self, part: str, since: float) -> float:
         """Add the wall time since ``since`` (``time.perf_counter`` s) to this cycle's
@@ -281,9 +336,13 @@ class DynamicGraspController:
         else:
             t_goal = None
         if t_goal is None:  # the paper: the horizon counts from the latest observation
-            predicted = self.predictor.predict(self._horizon(arm))
+            horizon = self._horizon(arm)
+            predicted = self.predictor.predict(horizon)
+            t_goal = self.predictor.last_time + horizon
         else:
             predicted = self.pose_at(t_goal)
+        self._trace.predicted = np.array(predicted.to_list())
+        self._trace.predicted_t = t_goal
         source = self.predictor.source()
         self.stats.prediction_sources[source] = self.stats.prediction_sources.get(source, 0) + 1
         self._lap("predict", t_predict)
@@ -310,8 +369,12 @@ class DynamicGraspController:
         velocity = self.predictor.velocity()
         extra = self.cfg.more_grasps
         size = FILTER_SIZE * (1 + extra)
-        ranked = np.asarray(self.ranker.rank(self.grasps, predicted, velocity, self.rng, size))
+        ranking = self.ranker.ranked(self.grasps, predicted, velocity, self.rng, size)
+        ranked = np.asarray(ranking.indices)
         self._lap("rank", t_rank)
+        tcp = obj @ self.grasps.grasps[ranked]
+        self._trace.ranked, self._trace.scores = ranked, ranking.scores
+        self._trace.ranked_tcp = np.concatenate([tcp[:, :3, 3], matrix_to_quat(tcp)], axis=1)
         if self.ranker.charged or self.cfg.rank_charge == "every":
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = None
@@ -328,6 +391,9 @@ class DynamicGraspController:
         self.current = g
         self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
         self.planned_q_pre = q_pre
+        trace = self._trace
+        trace.chosen, trace.pregrasp, trace.q_pre = g, self.planned_pregrasp, q_pre
+        trace.grasp = obj @ self.grasps.grasps[g]
         return self._plan_to(arm, q_pre)
 
     def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
@@ -475,6 +541,7 @@ class DynamicGraspController:
         ee = fk(self.robot, arm.q)
         d = float(np.linalg.norm(ee[:3, 3] - goal[:3, 3]))
         ang = float(np.degrees(angle_between_rotations(ee, goal)))
+        self._trace.cangrasp_m, self._trace.cangrasp_deg = d, ang
         near = d <= cfg.cangrasp_backoff_factor * self.robot.backoff_m
         if near and ang <= cfg.cangrasp_angle_deg:
             return True
@@ -509,6 +576,11 @@ class DynamicGraspController:
         self.trajectory = traj
         self.phase = "grasping"
         self.stats.grasp_time_s = arm.t
+        g = self.current
+        trace = self._trace
+        trace.chosen = g
+        trace.grasp = self.pose_at(close_at).matrix() @ self.grasps.grasps[g]
+        trace.pregrasp = self.pose_at(arm.t).matrix() @ self.grasps.pregrasps[g]
         return Command(
             compute_s=self.clock.charged_s,
             status=Status.APPROACHING,
