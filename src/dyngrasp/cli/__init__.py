@@ -10,6 +10,7 @@ One module per command family:
 * :mod:`~dyngrasp.cli.parts`: ``bench planning|prediction|reachability|motion-aware``;
 * :mod:`~dyngrasp.cli.build`: ``build grasps|reachability|motion-aware|predictor``;
 * :mod:`~dyngrasp.cli.show`: ``grasps show``, ``reachability plot``;
+* :mod:`~dyngrasp.cli.view`: ``view`` (a trial recording in the browser);
 
 and :mod:`~dyngrasp.cli.common`, what they share. Trial-option flags come from
 :data:`dyngrasp.options.OPTIONS` and ``--method`` from :data:`dyngrasp.options.METHOD`.
@@ -22,7 +23,7 @@ import json
 import sqlite3
 import sys
 
-from dyngrasp.cli import build, catalog, parts, show, sweep, tasks, trial
+from dyngrasp.cli import build, catalog, parts, show, sweep, tasks, trial, view
 from dyngrasp.cli.common import CliParser
 from dyngrasp.errors import DyngraspError
 
@@ -60,13 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.register_report(sub)
     build.register(sub, robots)
     show.register(sub, robots)
+    view.register(sub)
     return ap
 
 
 def _paths(args: argparse.Namespace) -> str:
     """The files a command's flags name (``--db``, ``--out``, ...), for an error that
     does not name its own."""
-    flags = ("db", "task_file", "out", "video", "gif", "png", "plot")
+    flags = ("db", "task_file", "out", "video", "record", "record_dir", "gif", "png", "plot")
     given = [f"--{f.replace('_', '-')} {getattr(args, f)}" for f in flags if getattr(args, f, None)]
     return ", ".join(given) or "its files"
 

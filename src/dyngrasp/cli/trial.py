@@ -1,5 +1,5 @@
-"""``dyngrasp run`` (one trial, its result printed) and ``dyngrasp demo`` (one UR5 trial
-with a video, a GIF and a summary).
+"""``dyngrasp run`` (one trial, its result printed, optionally recorded for ``dyngrasp
+view``) and ``dyngrasp demo`` (one UR5 trial with a video, a GIF and a summary).
 
 A trial's task is task ``--task-index`` of ``--task-file``, or task ``--task-index`` of
 those :func:`dyngrasp.motions.sample_task` draws with ``--seed`` (only that one task is
@@ -91,17 +91,33 @@ def trial_options(a, video: str | None):
 
 
 def cmd_run(a) -> None:
-    """Run one trial and print its result row."""
+    """Run one trial and print its result row; with ``--record``, write its recording."""
     from dyngrasp.pipeline.trial import run_trial
 
     if a.video:
         check_writable(a.video, "--video")
+    if a.record:
+        check_writable(a.record, "--record")
     from dyngrasp.options import id_options
 
     task = task_from_args(a)
     check_artifacts(task, a.method)
-    result = run_trial(task, trial_options(a, a.video), wall_limit_s=a.wall_limit_s).to_dict()
+    watch = []
+    recorder = None
+    if a.record:
+        from dyngrasp.sim.recording import TrialRecorder
+
+        recorder = TrialRecorder()
+        watch.append(recorder)
+    opts = trial_options(a, a.video)
+    trial = run_trial(task, opts, wall_limit_s=a.wall_limit_s, observers=watch)
+    result = trial.to_dict()
     result["options"] = id_options(option_values(a))
+    if recorder is not None:
+        from dyngrasp.sim.recording import save_recording
+
+        rec = recorder.recording(task.to_dict(), a.method, result["options"], result)
+        save_recording(a.record, rec)
     print_result(result, a.json, json.dumps(result, indent=2))
 
 
@@ -112,10 +128,10 @@ def cmd_demo(a) -> None:
     check_out_dir(a.out)
     if a.gif:
         check_writable(a.gif, "--gif")
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
     task = task_from_args(a)
     check_artifacts(task, a.method)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
     video = out / "demo.mp4"
     result = run_trial(task, trial_options(a, str(video)))
     write_result(out / "demo.json", result)
@@ -155,6 +171,11 @@ def register(sub, robots: str) -> None:
     _add_task_flags(u, sampled_only=False)
     u.add_argument("--task-file", help="take the task from this file instead of sampling it")
     u.add_argument("--video", help="write the trial's video (mp4) here")
+    u.add_argument(
+        "--record",
+        metavar="FILE",
+        help="write the trial's recording here (for `dyngrasp view FILE`; e.g. t.dgrec.npz)",
+    )
     add_wall_limit(u, "the trial stops as failure_reason wall_limit")
     add_trial_options(u)
     add_json(u)

@@ -11,13 +11,19 @@ The loop, at 240 Hz of simulated time:
 
 A trial is reproducible from its task line: the world, the planner's randomness and the
 IK seeds all derive from ``task.seed`` (the measured clock excepted).
+
+Observers (:class:`TrialObserver`: a recording, the live window) watch the loop: they are
+told of the world and controller, of every observation delivered, every command and every
+physics step, and change none of them.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -28,6 +34,7 @@ from dyngrasp.options import TrialOptions
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import (
     ArmState,
+    Command,
     ControllerConfig,
     DynamicGraspController,
     Status,
@@ -75,13 +82,32 @@ TIMING_PARTS = (
 )
 
 
+class TrialObserver(Protocol):
+    """Watches a trial's loop without changing it (a recording, the live window)."""
+
+    def start(self, world: World, controller: DynamicGraspController) -> None:
+        """The world and controller are built; nothing has run yet."""
+
+    def observe(self, t: float, pose: Pose | None) -> None:
+        """The controller received the observation captured at ``t`` (s)."""
+
+    def cycle(self, cmd: Command) -> None:
+        """A controller cycle answered ``cmd``."""
+
+    def after_step(self, world: World) -> None:
+        """The world advanced one physics step."""
+
+
 def run_trial(
-    task: Task, options: TrialOptions | None = None, wall_limit_s: float | None = None
+    task: Task,
+    options: TrialOptions | None = None,
+    wall_limit_s: float | None = None,
+    observers: Sequence[TrialObserver] = (),
 ) -> TrialResult:
     """Run one trial of ``task`` and judge it. ``wall_limit_s``: seconds of wall time
     (from the start, setup included) after which the trial stops with failure reason
     ``wall_limit`` (checked every :data:`MONITOR_EVERY_STEPS` physics steps); None: no
-    limit."""
+    limit. ``observers`` watch the loop."""
     opts = options or TrialOptions()
     wall0 = time.perf_counter()
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
@@ -98,8 +124,12 @@ def run_trial(
 
             recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
+        for o in observers:
+            o.start(world, ctrl)
         parts["setup"] = time.perf_counter() - wall0
-        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline, approach)
+        success, reason = _drive(
+            world, ctrl, task, opts, recorder, parts, deadline, approach, observers
+        )
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -219,11 +249,14 @@ def _drive(
     parts: dict[str, float],
     deadline: float | None = None,
     approach: dict | None = None,
+    observers: Sequence[TrialObserver] = (),
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
     ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. When the
-    final approach is planned, ``approach`` receives :func:`approach_offset`."""
+    final approach is planned, ``approach`` receives :func:`approach_offset`. The
+    ``observers`` are told of each observation, command and step (their time counts in
+    the part they are called from)."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
@@ -243,9 +276,13 @@ def _drive(
             parts["sensor"] += t1 - t0
             for stamp, pose in delivered:
                 ctrl.observe(stamp, pose)
+                for o in observers:
+                    o.observe(stamp, pose)
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
+                for o in observers:
+                    o.cycle(cmd)
                 if cmd.status is Status.APPROACHING and approach is not None:
                     approach.update(approach_offset(world, ctrl, q))
                 if cmd.compute_s > 0 or cmd.trajectory is not None:
@@ -271,6 +308,8 @@ def _drive(
             t3 = clock()
             if recorder is not None:
                 recorder.maybe_capture(world.t)
+            for o in observers:
+                o.after_step(world)
             if world.step_count % MONITOR_EVERY_STEPS == 0:
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
