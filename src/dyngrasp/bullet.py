@@ -27,11 +27,35 @@ def quiet_stdout(fds: tuple[int, ...] = (1,)):
             os.close(s)
 
 
+@contextlib.contextmanager
+def stdout_to_stderr():
+    """Send C-level output on stdout to stderr (PyBullet's window reports its OpenGL
+    driver and threads there), so stdout stays a command's output."""
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 with quiet_stdout((1, 2)):
     import pybullet  # noqa: E402
     import pybullet_data  # noqa: E402
 
-__all__ = ["pybullet", "pybullet_data", "quiet_stdout", "connect_direct", "joint_indices"]
+__all__ = [
+    "pybullet",
+    "pybullet_data",
+    "quiet_stdout",
+    "stdout_to_stderr",
+    "connect_direct",
+    "joint_indices",
+]
 
 
 def connect_direct() -> int:

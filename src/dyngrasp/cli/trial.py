@@ -1,5 +1,6 @@
 """``dyngrasp run`` (one trial, its result printed, optionally recorded for ``dyngrasp
-view``) and ``dyngrasp demo`` (one UR5 trial with a video, a GIF and a summary).
+view``) and ``dyngrasp demo`` (one UR5 trial with a video, a GIF and a summary); both can
+show the trial live in PyBullet's window (``--gui``).
 
 A trial's task is task ``--task-index`` of ``--task-file``, or task ``--task-index`` of
 those :func:`dyngrasp.motions.sample_task` draws with ``--seed`` (only that one task is
@@ -90,6 +91,36 @@ def trial_options(a, video: str | None):
     return TrialOptions(method=a.method, video=video, **trial_values(option_values(a)))
 
 
+def check_gui(a) -> None:
+    """DyngraspError, before any work, where ``--gui`` is given and no display exists."""
+    if a.gui:
+        from dyngrasp.sim.gui import NO_DISPLAY_FIX, display_problem
+
+        problem = display_problem()
+        if problem is not None:
+            raise DyngraspError(f"--gui: {problem}: {NO_DISPLAY_FIX}")
+
+
+def observers(a) -> list:
+    """The trial observers the flags ask for: the live window's (``--gui``)."""
+    if not a.gui:
+        return []
+    from dyngrasp.sim.gui import LiveView
+
+    return [LiveView()]
+
+
+def window_output(a):
+    """With ``--gui``, a context in which PyBullet's chatter goes to stderr."""
+    import contextlib
+
+    if not a.gui:
+        return contextlib.nullcontext()
+    from dyngrasp.bullet import stdout_to_stderr
+
+    return stdout_to_stderr()
+
+
 def cmd_run(a) -> None:
     """Run one trial and print its result row; with ``--record``, write its recording."""
     from dyngrasp.pipeline.trial import run_trial
@@ -98,11 +129,12 @@ def cmd_run(a) -> None:
         check_writable(a.video, "--video")
     if a.record:
         check_writable(a.record, "--record")
+    check_gui(a)
     from dyngrasp.options import id_options
 
     task = task_from_args(a)
     check_artifacts(task, a.method)
-    watch = []
+    watch = observers(a)
     recorder = None
     if a.record:
         from dyngrasp.sim.recording import TrialRecorder
@@ -110,7 +142,8 @@ def cmd_run(a) -> None:
         recorder = TrialRecorder()
         watch.append(recorder)
     opts = trial_options(a, a.video)
-    trial = run_trial(task, opts, wall_limit_s=a.wall_limit_s, observers=watch)
+    with window_output(a):
+        trial = run_trial(task, opts, wall_limit_s=a.wall_limit_s, observers=watch, gui=a.gui)
     result = trial.to_dict()
     result["options"] = id_options(option_values(a))
     if recorder is not None:
@@ -128,12 +161,14 @@ def cmd_demo(a) -> None:
     check_out_dir(a.out)
     if a.gif:
         check_writable(a.gif, "--gif")
+    check_gui(a)
     task = task_from_args(a)
     check_artifacts(task, a.method)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     video = out / "demo.mp4"
-    result = run_trial(task, trial_options(a, str(video)))
+    with window_output(a):
+        result = run_trial(task, trial_options(a, str(video)), observers=observers(a), gui=a.gui)
     write_result(out / "demo.json", result)
     if a.gif:
         from dyngrasp.sim.video import mp4_to_gif
@@ -162,6 +197,15 @@ def _add_task_flags(p, sampled_only: bool) -> None:
     p.add_argument("--seed", type=seed, default=0, help="the task sampling seed; default 0")
 
 
+def _add_gui(p) -> None:
+    p.add_argument(
+        "--gui",
+        action="store_true",
+        help="show the trial in PyBullet's window in real time, with the controller's "
+        "overlays as debug lines (needs a display)",
+    )
+
+
 def register(sub, robots: str) -> None:
     """Add ``run`` and ``demo`` to the subcommands ``sub``."""
     u = sub.add_parser("run", help="run one trial and print its result")
@@ -176,6 +220,7 @@ def register(sub, robots: str) -> None:
         metavar="FILE",
         help="write the trial's recording here (for `dyngrasp view FILE`; e.g. t.dgrec.npz)",
     )
+    _add_gui(u)
     add_wall_limit(u, "the trial stops as failure_reason wall_limit")
     add_trial_options(u)
     add_json(u)
@@ -186,6 +231,7 @@ def register(sub, robots: str) -> None:
     _add_task_flags(d, sampled_only=True)
     d.add_argument("--out", default="out/demo", help="directory of demo.mp4 and demo.json")
     d.add_argument("--gif", help="also write a small GIF of the video here")
+    _add_gui(d)
     add_trial_options(d)
     add_json(d)
     d.set_defaults(fn=cmd_demo, robot="ur5", scenario="linear")

@@ -103,11 +103,13 @@ def run_trial(
     options: TrialOptions | None = None,
     wall_limit_s: float | None = None,
     observers: Sequence[TrialObserver] = (),
+    gui: bool = False,
 ) -> TrialResult:
     """Run one trial of ``task`` and judge it. ``wall_limit_s``: seconds of wall time
     (from the start, setup included) after which the trial stops with failure reason
     ``wall_limit`` (checked every :data:`MONITOR_EVERY_STEPS` physics steps); None: no
-    limit. ``observers`` watch the loop."""
+    limit. ``observers`` watch the loop; ``gui``: the world opens PyBullet's window
+    (:class:`~dyngrasp.sim.world.World`)."""
     opts = options or TrialOptions()
     wall0 = time.perf_counter()
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
@@ -115,7 +117,7 @@ def run_trial(
     approach: dict[str, object] = {}
     method = get_method(opts.method)
     robot = get_robot(task.robot)
-    world = World(task, robot, object_kind=opts.object_kind)
+    world = World(task, robot, object_kind=opts.object_kind, gui=gui)
     scene = scene_for_task(task, robot)
     recorder = None
     try:

@@ -76,7 +76,10 @@ class World:
         task: Task,
         robot: RobotSpec,
         object_kind: str,
+        gui: bool = False,
     ) -> None:
+        """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
+        says clearly where no display exists) instead of headless."""
         self.task = task
         self.robot = robot
         self.motion = ConveyorMotion(task)
@@ -86,7 +89,12 @@ class World:
         self.physics_s = 0.0
         self.conveyor_s = 0.0
         self._pad_blocks: dict[int, list[list[float]]] = {}
-        self.client = connect_direct()
+        if gui:
+            from dyngrasp.sim.gui import connect_gui
+
+            self.client = connect_gui()
+        else:
+            self.client = connect_direct()
         c = self.client
         p.setTimeStep(TIME_STEP, physicsClientId=c)
         p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
