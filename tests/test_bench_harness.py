@@ -203,3 +203,50 @@ def test_off_protocol_trials_feed_the_beyond_report_not_table1(tmp_path):
     assert "pose noise, position" in text and "conveyor speed" in text
     for f in ("success_vs_noise_mm.png", "success_vs_speed.png"):
         assert (tmp_path / "rep" / f).stat().st_size > 0
+
+
+def test_a_sweep_records_the_trials_it_is_asked_to(tmp_path, capsys):
+    from dyngrasp.bench.runner import recording_name
+    from dyngrasp.cli import main
+    from dyngrasp.sim.recording import load_recording
+
+    db, rec_dir = tmp_path / "r.sqlite", tmp_path / "recordings"
+    argv = ["bench", "--robot", "ur5", "--scenario", "linear", "--method", "rm"]
+    argv += ["--object", "mustard_bottle", "--trials", "1", "--workers", "1", "--json"]
+    assert (
+        main([*argv, "--db", str(db), "--record-dir", str(rec_dir), "--record-which", "all"]) == 0
+    )
+    capsys.readouterr()
+    store = ResultStore(db)
+    [row] = store.results()
+    store.close()
+    [spec] = build_grid(["ur5"], ["linear"], ["rm"], ["mustard_bottle"], 1)
+    [path] = rec_dir.iterdir()
+    assert (
+        path.name
+        == recording_name(spec)
+        == f"ur5_linear_mustard_bottle_rm_0_{spec.tid[:8]}.dgrec.npz"
+    )
+    rec = load_recording(path)
+    assert rec.header["task"] == spec.task and rec.header["method"] == "rm"
+    assert {k: rec.header["result"][k] for k in ("success", "grasp_time_s", "num_replans")} == {
+        k: row[k] for k in ("success", "grasp_time_s", "num_replans")
+    }
+
+
+def test_only_the_outcomes_asked_for_keep_their_recording(tmp_path):
+    from dyngrasp.bench.runner import keeps_recording, with_recordings
+
+    assert keeps_recording("all", {"success": True}) and keeps_recording("all", {})
+    assert keeps_recording("failures", {"success": False})
+    assert not keeps_recording("failures", {"success": True})
+    # a trial that crashes before its world exists has nothing to record, and a row
+    db = tmp_path / "r.sqlite"
+    grid = with_recordings(_crashing_grid(), str(tmp_path), "failures")
+    run_sweep(grid, str(db), workers=1, quiet=True)
+    store = ResultStore(db)
+    [row] = store.results()
+    store.close()
+    assert row["failure_reason"] == "crashed" and not list(tmp_path.glob("*.dgrec.npz"))
+    with pytest.raises(DyngraspError, match="unknown --record-which"):
+        with_recordings(grid, str(tmp_path), "some")

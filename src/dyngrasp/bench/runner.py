@@ -14,6 +14,11 @@ sweep loses only the trials in flight; a worker whose parent is gone exits quiet
 Each trial is claimed in the store before it runs (:meth:`ResultStore.claim`), so
 concurrent sweeps on one database share the work.
 
+A trial may be recorded (:mod:`dyngrasp.sim.recording`): its spec names the file and
+which outcomes keep it (:data:`RECORD_WHICH`); the recording is written by the process
+that ran the trial (with Ray, on that node's file system). A trial stopped at the wall
+limit or whose worker died leaves no recording.
+
 Ray backend: without ``address``, a local Ray instance whose every server listens on the
 loopback only (127.0.0.1); a cluster only at an explicit ``address`` (``host:port`` or
 ``ray://host:port``), checked reachable within :data:`RAY_CONNECT_TIMEOUT_S` first.
@@ -28,7 +33,7 @@ import socket
 import threading
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from multiprocessing.connection import wait
 
 from dyngrasp.bench.store import ResultStore, trial_id
@@ -50,13 +55,49 @@ _ADDRESS = re.compile(
 )
 
 
+#: Which trials a sweep's ``--record-dir`` keeps the recording of: the first is the default.
+RECORD_WHICH = ("failures", "all")
+
+
 @dataclass(frozen=True)
 class TrialSpec:
+    """One trial of a sweep: its id, task (index and line), method and options; and,
+    when it is recorded, the recording's file (``record``) and which outcomes keep it
+    (``record_which``, one of :data:`RECORD_WHICH`)."""
+
     tid: str
     task_index: int
     task: dict
     method: str
     options: dict = field(default_factory=dict)
+    record: str | None = None
+    record_which: str = RECORD_WHICH[0]
+
+
+def recording_name(spec: TrialSpec) -> str:
+    """The file name of ``spec``'s recording: robot, scenario, object, method, task index
+    and the start of the trial id."""
+    t = spec.task
+    return (
+        f"{t['robot']}_{t['scenario']}_{t['object']}_{spec.method}_{spec.task_index}_"
+        f"{spec.tid[:8]}.dgrec.npz"
+    )
+
+
+def with_recordings(grid: list[TrialSpec], directory: str, which: str) -> list[TrialSpec]:
+    """``grid`` with every trial recorded into ``directory`` (:func:`recording_name`),
+    kept for the outcomes ``which`` names (:data:`RECORD_WHICH`)."""
+    if which not in RECORD_WHICH:
+        raise DyngraspError(f"unknown --record-which {which!r}: choose one of {RECORD_WHICH}")
+    return [
+        replace(s, record=os.path.join(directory, recording_name(s)), record_which=which)
+        for s in grid
+    ]
+
+
+def keeps_recording(which: str, result: dict) -> bool:
+    """Whether a trial with ``result`` keeps its recording under ``which``."""
+    return which == "all" or not result.get("success")
 
 
 def build_grid(
@@ -107,20 +148,36 @@ INPUT_ERROR = "input_error"
 def run_spec(spec: TrialSpec) -> dict:
     """Run one trial; an exception becomes a ``crashed`` result (with the error's last
     line), except DyngraspError (bad input, a missing artifact), which is answered as
-    ``{INPUT_ERROR: message}``: not a result, never stored."""
+    ``{INPUT_ERROR: message}``: not a result, never stored. A recorded trial
+    (``spec.record``) writes its recording when :func:`keeps_recording` says so (a
+    crashed trial's as far as it got); one that cannot be written is an input error."""
     from dyngrasp.pipeline.trial import run_trial
 
     t0 = time.perf_counter()
+    recorder = None
+    if spec.record:
+        from dyngrasp.sim.recording import TrialRecorder
+
+        recorder = TrialRecorder()
     try:
         opts = TrialOptions(method=spec.method, **trial_values(spec.options))
-        return run_trial(Task.from_dict(spec.task), opts).to_dict()
+        watch = [] if recorder is None else [recorder]
+        result = run_trial(Task.from_dict(spec.task), opts, observers=watch).to_dict()
     except DyngraspError as e:
         return {INPUT_ERROR: str(e)}
     except Exception as e:  # noqa: BLE001  (a crashed trial is a result, not a sweep failure)
-        r = _failed_result(spec, "crashed", time.perf_counter() - t0)
-        r["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:300]
-        r["traceback_tail"] = traceback.format_exc().splitlines()[-1][:300]
-        return r
+        result = _failed_result(spec, "crashed", time.perf_counter() - t0)
+        result["error"] = f"{type(e).__name__}: {e}".splitlines()[0][:300]
+        result["traceback_tail"] = traceback.format_exc().splitlines()[-1][:300]
+    if recorder is not None and recorder.started and keeps_recording(spec.record_which, result):
+        from dyngrasp.sim.recording import save_recording
+
+        rec = recorder.recording(spec.task, spec.method, spec.options, result)
+        try:
+            save_recording(spec.record, rec)
+        except OSError as e:
+            return {INPUT_ERROR: f"cannot write the recording {spec.record}: {e.strerror or e}"}
+    return result
 
 
 def _exit_when_orphaned(parent: int) -> None:

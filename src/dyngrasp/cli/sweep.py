@@ -97,6 +97,13 @@ def cmd_sweep(a) -> None:
     from dyngrasp.pipeline.methods import TABLE1_METHODS
 
     check_writable(a.db, "--db")
+    if a.record_dir:
+        check_out_dir(a.record_dir, "--record-dir")
+    elif a.record_which is not None:
+        raise DyngraspError(
+            f"--record-which {a.record_which} does nothing without --record-dir: give the "
+            "directory the recordings go into (or drop --record-which)"
+        )
     methods = names_arg(a.method, METHOD.names(), "method", TABLE1_METHODS)
     options = option_values(a)
     if a.task_file:
@@ -122,6 +129,11 @@ def cmd_sweep(a) -> None:
     if not grid:
         raise DyngraspError("the sweep selects no trials: name at least one robot and object")
     _check_grid(grid)
+    if a.record_dir:
+        from dyngrasp.bench.runner import RECORD_WHICH, with_recordings
+
+        Path(a.record_dir).mkdir(parents=True, exist_ok=True)
+        grid = with_recordings(grid, a.record_dir, a.record_which or RECORD_WHICH[0])
     workers = a.workers
     cpus = os.cpu_count() or 1
     if a.backend == "local" and workers > cpus:
@@ -253,6 +265,19 @@ def register(sub, robots: str, parts: list[str]) -> None:
         "--rerun-failures",
         action="store_true",
         help="run again the trials recorded as crashed or wall_limit",
+    )
+    from dyngrasp.bench.runner import RECORD_WHICH
+
+    k.add_argument(
+        "--record-dir",
+        metavar="DIR",
+        help="record the trials into this directory (one file per trial, for `dyngrasp "
+        "view`; see --record-which)",
+    )
+    k.add_argument(
+        "--record-which",
+        choices=RECORD_WHICH,
+        help=f"with --record-dir, keep the recordings of these trials; default {RECORD_WHICH[0]}",
     )
     add_trial_options(k, method=False)
     add_json(k)
