@@ -5,7 +5,8 @@ as it was, with no new file beside them but SQLite's own ``-wal`` / ``-shm``.
 The classes: outputs that cannot be written (checked before any work), unreadable or
 malformed input files, task lines outside their physical bounds, unknown or conflicting
 names, numbers out of range or not finite, options that do nothing, foreign, damaged or
-empty results databases, and Ray addresses. Fast: a trial or a sweep reaching its
+empty results databases, foreign or newer trial recordings and the viewer's flags, and Ray
+addresses. Fast: a trial or a sweep reaching its
 workers fails the test (they are replaced by functions that raise).
 
 Beside them, the store's faults that need no command line: a full disk, two sweeps on one
@@ -74,6 +75,25 @@ def _sqlite(path: Path, *sql: str) -> Path:
     return path
 
 
+def _recording(path: Path, version: int | None = None) -> Path:
+    """A small trial recording (the scene at its first frame, no cycle), of ``version``
+    (default: this code's)."""
+    from dyngrasp.robots import get_robot
+    from dyngrasp.sim.recording import TrialRecorder, save_recording
+    from dyngrasp.sim.world import World
+
+    world = World(sample_task("ur5", "linear", "cube", 0, 0), get_robot("ur5"), "primitive")
+    try:
+        recorder = TrialRecorder()
+        recorder.start(world, None)
+    finally:
+        world.close()
+    rec = recorder.recording({}, "simple", {}, {})
+    if version is not None:
+        rec.header["version"] = version
+    return save_recording(path, rec)
+
+
 @pytest.fixture
 def f(template, tmp_path) -> dict[str, str]:
     """The input files of the cases, by name: a fresh copy of :func:`template`'s."""
@@ -125,6 +145,8 @@ def template(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     _sqlite(files["bad_json"], "UPDATE trials SET result = '{not json' WHERE trial_id = 't3'")
     files["no_keys"] = _store(d / "no_keys.sqlite")
     _sqlite(files["no_keys"], """UPDATE trials SET result = '{"robot": 1}' WHERE trial_id = 't3'""")
+    files["rec"] = _recording(d / "rec.dgrec.npz")
+    files["newer_rec"] = _recording(d / "newer.dgrec.npz", version=99)
     files["corrupt"] = _store(d / "corrupt.sqlite")
     with open(files["corrupt"], "r+b") as fh:
         fh.seek(2 * 4096 + 100)
@@ -137,9 +159,10 @@ def template(tmp_path_factory) -> tuple[Path, dict[str, str]]:
 
 @pytest.fixture(autouse=True)
 def no_work(monkeypatch):
-    """A trial or a sweep's workers starting fails the test."""
+    """A trial, a sweep's workers or a viewer starting fails the test."""
     import dyngrasp.bench.runner as runner
     import dyngrasp.pipeline.trial as trial
+    import dyngrasp.viewer as viewer
 
     def ran(*args, **kw):
         raise AssertionError("a hostile input reached a trial")
@@ -147,6 +170,7 @@ def no_work(monkeypatch):
     monkeypatch.setattr(trial, "run_trial", ran)
     monkeypatch.setattr(runner, "run_local", ran)
     monkeypatch.setattr(runner, "run_ray", ran)
+    monkeypatch.setattr(viewer, "serve", ran)
 
 
 def _hashes(root: Path) -> dict[Path, str]:
@@ -180,6 +204,15 @@ CASES: list[tuple[str, list[str], str]] = [
     ("report_out_file", ["report", "--db", "{good}", "--out", "{file.txt}"], "not a directory"),
     ("run_video_dir", ["run", "--video", "{dir}"], "is a directory"),
     ("run_video_missing_dir", ["run", "--video", "@out/no/t.mp4"], "does not exist"),
+    ("run_record_dir", ["run", "--record", "{dir}"], "is a directory"),
+    ("run_record_missing_dir", ["run", "--record", "@out/no/t.dgrec.npz"], "does not exist"),
+    ("bench_record_dir_file", [*SWEEP, "--record-dir", "{file.txt}", "--db", "@out/r"], "not a d"),
+    (
+        "bench_record_which_alone",
+        [*SWEEP, "--record-which", "all", "--db", "@out/r"],
+        "does nothing without --record-dir",
+    ),
+    ("bench_record_which_bad", [*SWEEP, "--record-which", "some", "--db", "@out/r"], "invalid"),
     (
         "tasks_out_dir",
         ["tasks", "--robot", "ur5", "--scenario", "linear", "--object", "cube"]
@@ -231,6 +264,17 @@ CASES: list[tuple[str, list[str], str]] = [
         [*SWEEP[:3], "--task-file", "{far.jsonl}", "--db", "@out/r"],
         "'distance_m' must be in",
     ),
+    ("view_missing", ["view", "@out/none.dgrec.npz"], "no such recording"),
+    ("view_dir", ["view", "{dir}"], "not a file"),
+    ("view_text_file", ["view", "{tasks.jsonl}"], "not a dyngrasp trial recording"),
+    ("view_sqlite", ["view", "{good}"], "not a dyngrasp trial recording"),
+    ("view_newer", ["view", "{newer_rec}"], "newer than this dyngrasp reads"),
+    ("view_past_end", ["view", "{rec}", "--time-s", "100"], "past the end"),
+    ("view_port_0", ["view", "{rec}", "--port", "0"], "--port"),
+    ("view_port_huge", ["view", "{rec}", "--port", "70000"], "--port"),
+    ("view_port_text", ["view", "{rec}", "--port", "http"], "--port"),
+    ("view_time_negative", ["view", "{rec}", "--time-s", "-1"], "--time-s"),
+    ("view_empty_host", ["view", "{rec}", "--host", " "], "--host is empty"),
     # ---------------------------------------------------------------- names and selectors
     ("run_unknown_predictor", ["run", "--predictor", "magic"], "--predictor"),
     ("bench_unknown_predictor", [*SWEEP, "--predictor", "magic", "--db", "@out/r"], "magic"),
