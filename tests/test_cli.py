@@ -72,6 +72,7 @@ def test_the_commands():
         ("build", "predictor"),
         ("grasps", "show"),
         ("reachability", "plot"),
+        ("view",),
     }
 
 
@@ -422,9 +423,21 @@ def _fake_work(monkeypatch) -> dict:
 
     seen: dict = {}
 
-    def run_trial(task, opts, wall_limit_s=None):
+    def run_trial(task, opts, wall_limit_s=None, observers=(), gui=False):
         seen["task"], seen["opts"], seen["wall_limit_s"] = task, opts, wall_limit_s
         return _Result(task)
+
+    def serve(rec, host, port, ready=None, stop=None, t=0.0):
+        seen["serve"] = (host, port, t)
+        ready(f"http://{host}:{port}/")
+
+    import types
+
+    import dyngrasp.sim.recording as recording
+    import dyngrasp.viewer as viewer
+
+    monkeypatch.setattr(viewer, "serve", serve)
+    monkeypatch.setattr(recording, "load_recording", lambda p: types.SimpleNamespace(duration_s=9))
 
     monkeypatch.setattr(trial, "run_trial", run_trial)
     monkeypatch.setattr(trial, "write_result", lambda path, result: None)
@@ -477,6 +490,7 @@ def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
         ("build", "predictor"): ["build", "predictor", "--quick"],
         ("grasps", "show"): ["grasps", "show", "--robot", "ur5", "--object", "cube"],
         ("reachability", "plot"): ["reachability", "plot", "--robot", "ur5", "--png", f"{t}/r.png"],
+        ("view",): ["view", f"{t}/t.dgrec.npz", "--port", "8099", "--time-s", "2"],
     }
 
 

@@ -61,6 +61,8 @@ def check_port(host: str, port: int) -> None:
     would quietly take the next free port)."""
     try:
         with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+            # as the server will: a port left in TIME_WAIT is free, a listening one is not
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             s.bind((host, port))
     except OSError as e:
         if e.errno == errno.EADDRINUSE:

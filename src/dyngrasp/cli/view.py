@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import sys
 
-from dyngrasp.cli.common import add_json, nonnegative_float, print_result
+from dyngrasp.cli.common import add_json, nonnegative_float, note, print_result
 from dyngrasp.errors import DyngraspError
+
+#: Addresses that only this machine reaches.
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
 def port(s: str) -> int:
@@ -44,6 +47,11 @@ def cmd_view(a) -> None:
         raise DyngraspError(
             f"--time-s {a.time_s:g} is past the end of {a.file} ({rec.duration_s:.3f} s): "
             "give a time within the trial"
+        )
+    if a.host not in LOOPBACK:
+        note(
+            f"--host {a.host}: anyone who can reach port {a.port} there sees the recording "
+            "(the page has no login)"
         )
     serve(rec, a.host, a.port, ready=ready, t=a.time_s)
 

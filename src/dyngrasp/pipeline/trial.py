@@ -122,9 +122,9 @@ def run_trial(
     recorder = None
     try:
         if opts.video:
-            from dyngrasp.sim.video import VideoRecorder
+            from dyngrasp.sim.video import VideoRecorder, camera_target
 
-            recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
+            recorder = VideoRecorder(opts.video, world.client, target=camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
         for o in observers:
             o.start(world, ctrl)
@@ -199,12 +199,6 @@ def approach_offset(world: World, ctrl: DynamicGraspController, q: np.ndarray) -
         "velocity_mps": [round(float(v), 5) for v in velocity],
         "estimate_m": [round(float(v), 5) for v in estimate],
     }
-
-
-def _camera_target(task: Task) -> tuple[float, float, float]:
-    r = 0.5 * task.distance_m
-    th = task.theta_rad
-    return (r * np.cos(th), r * np.sin(th), 0.15)
 
 
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):

@@ -24,13 +24,12 @@ from dyngrasp.bullet import quiet_stdout
 from dyngrasp.errors import DyngraspError
 from dyngrasp.sim.overlays import OVERLAYS, chosen_segments, grasp_segments, path_segments
 from dyngrasp.sim.recording import trajectory_samples
+from dyngrasp.sim.video import CAMERA_DISTANCE_M, CAMERA_PITCH_DEG, CAMERA_YAW_DEG, camera_target
 
 #: Wall seconds the loop may run behind real time before it stops trying to catch up.
 MAX_LAG_S = 0.25
 #: Debug line width (pixels).
 LINE_PX = 2.0
-#: The window's camera: distance (m), yaw and pitch (degrees), as the video's.
-CAMERA = (1.3, 50.0, -35.0)
 
 NO_DISPLAY_FIX = (
     "run it on a machine with a display, under a virtual one (xvfb-run dyngrasp ...), or "
@@ -88,11 +87,12 @@ class LiveView:
     def start(self, world, controller) -> None:
         self.world = world
         self.robot = world.robot
-        r = 0.5 * world.task.distance_m
-        th = world.task.theta_rad
-        dist, yaw, pitch = CAMERA
         p.resetDebugVisualizerCamera(
-            dist, yaw, pitch, [r * np.cos(th), r * np.sin(th), 0.15], physicsClientId=world.client
+            CAMERA_DISTANCE_M,
+            CAMERA_YAW_DEG,
+            CAMERA_PITCH_DEG,
+            list(camera_target(world.task)),
+            physicsClientId=world.client,
         )
         conveyor = path_segments(world.motion.position(np.linspace(0, world.motion.duration, 60)))
         self._draw("conveyor", conveyor, np.tile((0.5, 0.5, 0.5), (len(conveyor), 1)))

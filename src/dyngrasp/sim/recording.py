@@ -217,7 +217,8 @@ class TrialRecorder:
     # ---------------------------------------------------------------- scene
     def start(self, world, controller) -> None:
         """Read the scene's shapes from ``world`` (a :class:`~dyngrasp.sim.world.World`)
-        and take the first frame; ``controller`` gives the cycle parts."""
+        and take the first frame (``controller`` is not read: each cycle's command
+        carries what is recorded of it)."""
         from dyngrasp.pipeline.controller import CYCLE_PARTS, TRACE_PATH_S, Status
 
         c = world.client

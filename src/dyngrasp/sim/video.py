@@ -11,6 +11,17 @@ from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write
 
 FPS = 30
+#: The trials' camera (the video's and PyBullet's window's): distance (m) from the point
+#: it looks at, yaw and pitch (degrees).
+CAMERA_DISTANCE_M, CAMERA_YAW_DEG, CAMERA_PITCH_DEG = 1.2, 50.0, -35.0
+
+
+def camera_target(task) -> tuple[float, float, float]:
+    """The point (m, world frame) the camera looks at: half way from the robot's base to
+    the conveyor path's centre, 0.15 m up."""
+    r = 0.5 * task.distance_m
+    th = task.theta_rad
+    return (r * np.cos(th), r * np.sin(th), 0.15)
 
 
 class VideoRecorder:
@@ -25,9 +36,9 @@ class VideoRecorder:
         path: str | Path,
         client: int,
         target: tuple[float, float, float] = (0.3, 0.0, 0.15),
-        distance: float = 1.2,
-        yaw_deg: float = 50.0,
-        pitch_deg: float = -35.0,
+        distance: float = CAMERA_DISTANCE_M,
+        yaw_deg: float = CAMERA_YAW_DEG,
+        pitch_deg: float = CAMERA_PITCH_DEG,
         width: int = 640,
         height: int = 480,
     ) -> None:
