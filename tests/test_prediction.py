@@ -152,6 +152,30 @@ def test_oracle_needs_fn():
         make_predictor("oracle")
 
 
+def test_path_predictor_carries_the_last_observation_along_the_path():
+    """Prediction = last observed pose + the path's displacement over the horizon, with
+    the observed orientation; the observed offset from the path is kept."""
+
+    def path(t: float) -> np.ndarray:
+        return np.array([0.5 + 0.01 * t, 0.1 * np.sin(t), 0.02])
+
+    p = make_predictor("path", path=path)
+    q = (0.0, 0.0, np.sin(0.3), np.cos(0.3))
+    offset = np.array([0.003, -0.002, 0.05])
+    p.update(2.0, Pose(tuple(path(2.0) + offset), q))
+    assert p.ready
+    for h in (0.0, 1.0, 2.5):
+        got = p.predict(h)
+        np.testing.assert_allclose(got.position, path(2.0 + h) + offset, atol=1e-12)
+        np.testing.assert_allclose(got.quat, q, atol=1e-9)
+    np.testing.assert_allclose(p.velocity(), [0.01, 0.1 * np.cos(2.0), 0.0], atol=1e-6)
+
+
+def test_path_predictor_needs_a_path():
+    with pytest.raises(DyngraspError, match="path"):
+        make_predictor("path")
+
+
 def test_unknown_name_lists_choices():
     with pytest.raises(DyngraspError) as info:
         make_predictor("rnn")

@@ -172,3 +172,44 @@ def test_the_original_filter_predicts_at_once_and_its_velocity_lags():
     assert late.velocity()[0] == pytest.approx(0.05, rel=0.1)
     tuned = _track(predictor_for_sensor("kf", 0.0), 3)
     assert tuned.velocity()[0] == pytest.approx(0.05, rel=1e-3)
+
+
+# ------------------------------------------------- the original's run scripts
+def test_the_ablations_rank_as_their_base_and_other_methods_as_themselves():
+    from dyngrasp.pipeline.methods import METHODS, get_method
+
+    for name in ("noseed", "nopred"):
+        m = get_method(name)
+        assert m.on_base("rm").ranking == "rm"
+        assert m.on_base("reach").ranking == get_method("reach").ranking != "rm"
+        assert m.on_base("reach").controller == m.controller
+        assert m.on_base("reach").predictor == m.predictor
+    for name, m in METHODS.items():
+        if name not in ("noseed", "nopred"):
+            assert m.on_base("reach") is m
+
+
+@pytest.mark.parametrize(
+    "scenario, method, truth, expected",
+    [
+        ("sinusoid", "rm", True, "path"),
+        ("sinusoid", "baseline", True, "path"),
+        ("sinusoid", "nopred", True, "none"),
+        ("linear", "rm", True, "kf"),
+        ("sinusoid", "rm", False, "kf"),
+        ("sinusoid", "nopred", False, "none"),
+    ],
+)
+def test_sinusoid_prediction_truth_predicts_sinusoids_from_the_path(
+    scenario, method, truth, expected
+):
+    """The original's sinusoid runs predicted from the true path; both protocols keep the
+    trial's predictor, and the option reproduces the original's for a factor study."""
+    from dyngrasp.pipeline.methods import get_method
+    from dyngrasp.pipeline.trial import predictor_name
+
+    assert preset("paper")["sinusoid_prediction"] == "predictor"
+    task = sample_tasks("ur5", scenario, ["cube"], 1, 3)[0]
+    values = {**preset("paper"), "sinusoid_prediction": "truth" if truth else "predictor"}
+    opts = TrialOptions(method=method, **trial_values(values))
+    assert predictor_name(task, get_method(method), opts) == expected

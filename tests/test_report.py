@@ -300,3 +300,22 @@ def test_outcomes_count_how_each_cell_ended():
     assert (rm["n"], rm["ok"], rm["knocked_over"], rm["timeout"]) == ("4", "1", "2", "1")
     assert (rm["approached"], rm["knocked over before"]) == ("2", "1")
     assert dict(zip(head, cells["baseline"], strict=True))["switches"] == "4.0"
+    assert rm["original verdict"] == "–"  # rows without the target's rise
+
+
+def test_the_original_verdict_counts_a_target_left_on_a_rising_pad():
+    from dyngrasp.bench.report import outcomes_markdown
+    from dyngrasp.sim.judge import original_verdict
+
+    rows = [
+        {**_row("rm"), "object_rise_m": 0.08},
+        {**_row("rm", success=False, reason="missed", grasp=7.0), "object_rise_m": 0.12},
+        {**_row("rm", success=False, reason="missed", grasp=7.0), "object_rise_m": 0.01},
+        {**_row("rm", success=False, reason="timeout", grasp=None), "object_rise_m": 0.2},
+        {**_row("rm", success=False, reason="knocked_over", grasp=7.0), "object_rise_m": 0.2},
+    ]
+    assert [original_verdict(r) for r in rows] == [True, True, False, False, False]
+    lines = outcomes_markdown(rows).splitlines()
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    rm = dict(zip(head, [c.strip() for c in lines[2].strip("|").split("|")], strict=True))
+    assert (rm["ok"], rm["original verdict"]) == ("1", "2")

@@ -66,6 +66,9 @@ def test_without_prediction_the_hand_closes_where_the_object_was():
     assert blind.grasp_time_s is not None and kf.grasp_time_s is not None
     assert (blind.success, blind.failure_reason) == (False, "missed")
     assert kf.success
+    # the original's verdict reads the target's rise: the lifted cube rose, the missed one
+    # stayed on the flat path
+    assert kf.object_rise_m >= 0.03 and abs(blind.object_rise_m) < 0.01
 
 
 def test_run_from_a_task_file_prints_the_result_contract(tmp_path, capsys):
@@ -186,6 +189,13 @@ def test_lstm_predictor_drives_a_trial():
 def test_prediction_sources_of_a_kalman_trial():
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
     assert run_trial(task, FAST).prediction_sources == {"kf": 1.0}
+
+
+def test_a_sinusoid_under_the_truth_is_predicted_from_the_path():
+    task = sample_tasks("ur5", "sinusoid", ["cube"], 1, 0)[0]
+    r = run_trial(task, replace(FAST, sinusoid_prediction="truth"))
+    assert r.prediction_sources == {"path": 1.0}
+    assert r.grasp_time_s is not None
 
 
 def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():

@@ -41,6 +41,10 @@ from dyngrasp.pipeline.config import (
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
 TASK_LAYOUTS = ("all-around", "original")
 
+#: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
+#: option): the trial's predictor, or the truth (the conveyor's future path).
+SINUSOID_PREDICTIONS = ("predictor", "truth")
+
 
 def _kf_tunings() -> Sequence[str]:
     from dyngrasp.prediction.factory import KF_TUNINGS
@@ -323,6 +327,23 @@ OPTIONS: tuple[Option, ...] = (
         applies_when=("predictor", ("kf",)),
     ),
     Option(
+        "ablation_base",
+        str,
+        "rm",
+        "the method the ablations noseed and nopred take a part from: rm (the paper's text, "
+        "its best model), or reach (the original's run scripts)",
+        choices=("rm", "reach"),
+    ),
+    Option(
+        "sinusoid_prediction",
+        str,
+        "predictor",
+        "what predicts the object in the sinusoid scenario: the trial's predictor, or the "
+        "conveyor's true future path (the original's runs of that column; privileged); "
+        "nopred predicts nothing either way",
+        choices=SINUSOID_PREDICTIONS,
+    ),
+    Option(
         "protocol",
         str,
         "dyngrasp",
@@ -343,6 +364,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "pick_cost": "both",
         "final_approach": "joint-linear",
         "kf_tuning": "original",
+        "ablation_base": "reach",
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

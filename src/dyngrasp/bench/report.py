@@ -412,8 +412,11 @@ def table1_csv(table: dict, protocol: str) -> str:
 def outcomes_markdown(rows: list[dict]) -> str:
     """Per robot, scenario and method: how the trials ended (each failure reason's count,
     ``ok`` the successes), how many started the final approach, how many were knocked
-    over before it, and the mean grasp switches and replans per trial: what a cell's
-    success is made of."""
+    over before it, the mean grasp switches and replans per trial, and the successes the
+    original code's judgement would count (:func:`~dyngrasp.sim.judge.original_verdict`;
+    "–" for rows without the target's rise): what a cell's success is made of."""
+    from dyngrasp.sim.judge import original_verdict
+
     groups: dict = defaultdict(list)
     for r in rows:
         groups[(r["robot"], r["scenario"], r["method"])].append(r)
@@ -421,8 +424,8 @@ def outcomes_markdown(rows: list[dict]) -> str:
     lines = [
         "| robot | scenario | method | n | "
         + " | ".join(reasons)
-        + " | approached | knocked over before | switches | replans |",
-        "|---" * (len(reasons) + 8) + "|",
+        + " | approached | knocked over before | switches | replans | original verdict |",
+        "|---" * (len(reasons) + 9) + "|",
     ]
     order = {s: i for i, s in enumerate(SCENARIOS)}
     for (robot, scen, method), rs in sorted(
@@ -434,7 +437,9 @@ def outcomes_markdown(rows: list[dict]) -> str:
         switches = np.mean([r.get("num_grasp_switches", 0) for r in rs])
         replans = np.mean([r.get("num_replans", 0) for r in rs])
         cells = [robot, scen, method, str(len(rs)), *map(str, counts)]
-        cells += [str(approached), str(early), f"{switches:.1f}", f"{replans:.1f}"]
+        verdicts = [original_verdict(r) for r in rs]
+        original = "–" if None in verdicts else str(sum(verdicts))
+        cells += [str(approached), str(early), f"{switches:.1f}", f"{replans:.1f}", original]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -5,7 +5,9 @@ Table I of the paper (grasps from the database; 10 grasps tried per cycle):
 * ``rm``: top 5 by reachability together with top 5 by motion-aware quality ("Ours (R+M)");
 * ``reach``: top 10 by reachability; ``motion``: top 10 by motion-aware quality;
 * ``baseline``: 10 grasps drawn at random each cycle;
-* ``noseed``: ``rm`` without trajectory seeding; ``nopred``: ``rm`` without prediction.
+* ``noseed``: the ablation base without trajectory seeding; ``nopred``: without
+  prediction. The base is the trial's ``ablation_base`` option: ``rm`` (the paper's
+  text: "the model with best performance"), or ``reach``, as the original's run scripts.
 
 Beyond the paper: ``rm+`` = ``rm`` whose prediction horizon each cycle is the time the arm
 needs to reach the pre-grasp (the intercept, t = T_arm(pose(t))) instead of the 2/1/0 s rule,
@@ -29,7 +31,7 @@ optional predictor and controller overrides, each checked when the method is def
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.grasps import GraspSet
@@ -69,7 +71,8 @@ class Method:
     """A named method: where its grasps come from (``grasps``, a :data:`GRASP_SOURCES`
     name), how each cycle ranks them (``ranking``, a ranker name), the predictor it
     forces (None: the trial's) and its :class:`~dyngrasp.pipeline.config.ControllerConfig`
-    overrides, (field, value) pairs."""
+    overrides, (field, value) pairs. An ``ablation`` takes its ranking from the trial's
+    ``ablation_base`` option (:meth:`on_base`) instead of ``ranking``."""
 
     name: str
     description: str
@@ -77,6 +80,14 @@ class Method:
     ranking: str = "rm"
     predictor: str | None = None
     controller: tuple[tuple[str, object], ...] = ()
+    ablation: bool = False
+
+    def on_base(self, base: str) -> Method:
+        """This method as a trial runs it on the ablation base ``base`` (a method name):
+        an ablation ranks as ``base`` does; any other method is itself."""
+        if not self.ablation:
+            return self
+        return replace(self, ranking=get_method(base).ranking)
 
     def __post_init__(self) -> None:
         if self.grasps not in GRASP_SOURCES:
@@ -126,8 +137,18 @@ METHODS: dict[str, Method] = {
         Method("reach", "top 10 by reachability", ranking="reach"),
         Method("motion", "top 10 by motion-aware quality", ranking="motion"),
         Method("baseline", "10 database grasps drawn at random each cycle", ranking="random"),
-        Method("noseed", "rm without trajectory seeding", controller=(("seeding", False),)),
-        Method("nopred", "rm without motion prediction", predictor="none"),
+        Method(
+            "noseed",
+            "the ablation base (rm; reach in the paper protocol) without trajectory seeding",
+            controller=(("seeding", False),),
+            ablation=True,
+        ),
+        Method(
+            "nopred",
+            "the ablation base (rm; reach in the paper protocol) without motion prediction",
+            predictor="none",
+            ablation=True,
+        ),
         Method(
             "rm+",
             "rm aiming where the arm intercepts the object, estimates brought to the present",

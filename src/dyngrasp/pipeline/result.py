@@ -42,6 +42,11 @@ class TrialResult:
     #: Wall time (s) by part of the trial (:data:`dyngrasp.pipeline.trial.TIMING_PARTS`);
     #: None for a trial that did not run.
     timing_s: dict[str, float] | None = None
+    #: The target's height at the end of the trial minus at its start (m). The original
+    #: code judged a trial by this alone (success: >= 0.03 m after the lift), which
+    #: counts an object left on a rising pad (z motion) as lifted; our judge does not.
+    #: None for a trial that did not run.
+    object_rise_m: float | None = None
     version: str = __version__
 
     @classmethod

@@ -87,7 +87,7 @@ def run_trial(
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
     approach: dict[str, object] = {}
-    method = get_method(opts.method)
+    method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind)
     scene = scene_for_task(task, robot)
@@ -100,6 +100,7 @@ def run_trial(
         ctrl = _controller(task, robot, method, opts, world, scene)
         parts["setup"] = time.perf_counter() - wall0
         success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline, approach)
+        rise_m = world.target_pose().position[2] - world.target_start.position[2]
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -137,6 +138,7 @@ def run_trial(
         timing_s={k: round(v, 4) for k, v in parts.items()},
         approach_offset=approach or None,
         prediction_sources=_fractions(s.prediction_sources),
+        object_rise_m=round(float(rise_m), 5),
     )
 
 
@@ -179,9 +181,13 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
     """The trial's controller: the arm as it moves under ``arm_limits``, the options'
     controller fields, then the method's overrides."""
     grasps = method.make_grasps(task.object, robot, opts.object_kind)
-    name = method.predictor or opts.predictor
+    name = predictor_name(task, method, opts)
     predictor = predictor_for_sensor(
-        name, opts.perception().noise_m, truth=_oracle(world), kf_tuning=opts.kf_tuning
+        name,
+        opts.perception().noise_m,
+        truth=_oracle(world),
+        kf_tuning=opts.kf_tuning,
+        path=world.motion.position,
     )
     config = replace(ControllerConfig(), **opts.controller(), **dict(method.controller))
     return DynamicGraspController(
@@ -196,6 +202,17 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         ranker=method.make_ranker(robot, task.object),
         seed=task.seed,
     )
+
+
+def predictor_name(task: Task, method: Method, opts: TrialOptions) -> str:
+    """The predictor a trial of ``method`` on ``task`` runs: the method's own (nopred's
+    none), else the conveyor's known path ("path") on a sinusoid under
+    ``sinusoid_prediction`` truth, else the trial's ``predictor``."""
+    if method.predictor is not None:
+        return method.predictor
+    if task.scenario == "sinusoid" and opts.sinusoid_prediction == "truth":
+        return "path"
+    return opts.predictor
 
 
 def _oracle(world: World):

@@ -1,4 +1,5 @@
-"""Reference predictors: no prediction, finite difference, and an oracle for diagnosis.
+"""Reference predictors: no prediction, finite difference, the conveyor's path (the
+original's sinusoid runs), and an oracle for diagnosis.
 
 All take observations and answer in the robot base frame (m, s, quaternions xyzw), as
 :class:`~dyngrasp.prediction.base.Predictor` documents.
@@ -15,7 +16,7 @@ from dyngrasp.geometry import Pose, quat_to_matrix
 from dyngrasp.prediction.base import Predictor, pose_to_arrays, yaw_about_world_z
 from dyngrasp.prediction.kalman import KalmanPredictor
 
-__all__ = ["ConstantVelocityPredictor", "LastPosePredictor", "OraclePredictor"]
+__all__ = ["ConstantVelocityPredictor", "LastPosePredictor", "OraclePredictor", "PathPredictor"]
 
 
 class LastPosePredictor(Predictor):
@@ -153,3 +154,48 @@ class OraclePredictor(Predictor):
         _, qb = pose_to_arrays(self.fn(self._t_last + self.dt_s))
         r = quat_to_matrix(qb) @ quat_to_matrix(qa).T
         return yaw_about_world_z(r) / (2.0 * self.dt_s)
+
+
+class PathPredictor(Predictor):
+    """The last observed pose carried along the conveyor's known path: as the original
+    code predicted in its sinusoid runs (``use_gt``), with privileged knowledge of the
+    path.
+
+    ``path`` maps a time (s, the observation clock) to the pad's position (m, robot base
+    frame). The prediction ``h`` s ahead is the last observed position plus the pad's
+    displacement from the last observation's time to ``h`` later, with the last observed
+    orientation (the pad does not turn on a sinusoid or a line). Ready after one
+    observation; :meth:`velocity` is the pad's, by central difference over ``±dt_s``.
+    """
+
+    source_name = "path"
+
+    min_observations = 1
+
+    def __init__(self, path: Callable[[float], np.ndarray], dt_s: float = 1e-3) -> None:
+        if not callable(path):
+            raise DyngraspError("PathPredictor needs path: a function of time returning a position")
+        self.path = path
+        self.dt_s = float(dt_s)
+        super().__init__(yaw_window=2)
+
+    def _reset_position(self) -> None:
+        pass
+
+    def _update_position(self, t: float, p: np.ndarray) -> None:
+        pass
+
+    def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
+        t = self._t_last
+        now = np.asarray(self.path(t), dtype=float)
+        ahead = np.array([self.path(t + float(h)) for h in horizons], dtype=float)
+        return self._p_last[None, :] + ahead - now[None, :]
+
+    def _velocity(self) -> np.ndarray:
+        a = np.asarray(self.path(self._t_last - self.dt_s), dtype=float)
+        b = np.asarray(self.path(self._t_last + self.dt_s), dtype=float)
+        return (b - a) / (2.0 * self.dt_s)
+
+    def yaw_rate(self) -> float:
+        """Always 0: the pad does not turn on the paths this predictor serves."""
+        return 0.0

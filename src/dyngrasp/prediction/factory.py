@@ -11,6 +11,7 @@ from dyngrasp.prediction.baselines import (
     ConstantVelocityPredictor,
     LastPosePredictor,
     OraclePredictor,
+    PathPredictor,
 )
 from dyngrasp.prediction.kalman import KalmanPredictor, OriginalKalmanPredictor
 from dyngrasp.prediction.lstm import LSTMPredictor
@@ -40,6 +41,12 @@ class UnknownPredictorError(DyngraspError, ValueError):
     """An unknown predictor name (a :class:`DyngraspError` and a :class:`ValueError`)."""
 
 
+def _path(**kw: Any) -> Predictor:
+    if "path" not in kw:
+        raise DyngraspError("predictor 'path' needs path=<function of time returning a position>")
+    return PathPredictor(**kw)
+
+
 def _oracle(**kw: Any) -> Predictor:
     if "fn" not in kw:
         raise DyngraspError("predictor 'oracle' needs fn=<function of time returning a Pose>")
@@ -53,6 +60,7 @@ PREDICTORS: dict[str, Callable[..., Predictor]] = {
     "cv": ConstantVelocityPredictor,
     "lstm": LSTMPredictor,
     "none": LastPosePredictor,
+    "path": _path,
     "oracle": _oracle,
 }
 """Predictor constructors by name (keyword arguments go to the constructor):
@@ -62,6 +70,8 @@ PREDICTORS: dict[str, Callable[..., Predictor]] = {
 * ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
 * ``'lstm'``: :class:`LSTMPredictor` (the paper's network, shipped weights);
 * ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);
+* ``'path'``: :class:`PathPredictor`, requires ``path=`` (time -> the pad's position):
+  the last observation carried along the known path (the original's sinusoid runs);
 * ``'oracle'``: :class:`OraclePredictor`, requires ``fn=`` (time -> true Pose).
 """
 
@@ -95,10 +105,12 @@ def predictor_for_sensor(
     noise_m: float,
     truth: Callable[[float], Any] | None = None,
     kf_tuning: str = KF_TUNINGS[0],
+    path: Callable[[float], Any] | None = None,
 ) -> Predictor:
     """Predictor ``name`` for a pose sensor whose position noise is ``noise_m`` (m, std
     per axis): the filters are told the sensor's noise, never the true trajectory; only
-    ``'oracle'`` (diagnosis) reads ``truth`` (time s -> true Pose). ``kf_tuning``:
+    ``'oracle'`` (diagnosis) reads ``truth`` (time s -> true Pose), and only ``'path'``
+    reads ``path`` (time s -> the pad's position, m). ``kf_tuning``:
     ``'kf'`` is the filter tuned on conveyor tracks ("tuned") or the original code's
     (:class:`~dyngrasp.prediction.kalman.OriginalKalmanPredictor`, "original")."""
     if kf_tuning not in KF_TUNINGS:
@@ -108,6 +120,8 @@ def predictor_for_sensor(
     key = str(name).strip().lower()
     if key == "oracle":
         return make_predictor(key, fn=truth)
+    if key == "path":
+        return make_predictor(key, path=path)
     if key == "kf" and kf_tuning == "original":
         return OriginalKalmanPredictor()
     if key in ("kf", "kf-cv", "kf-ca"):

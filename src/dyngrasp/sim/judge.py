@@ -42,6 +42,21 @@ OBSTACLE_SHIFT_M = 0.05
 FELL_OFF_PAD_M = 0.02
 
 
+def original_verdict(row: dict) -> bool | None:
+    """The original code's judgement of a result row, as far as the row tells it: a
+    success, or a final approach that ran to its verdict (missed or slipped) with the
+    target ``LIFT_MIN_M`` higher than it started (``object_rise_m``), as an object left on
+    a rising pad is (z motion). A lower bound: a trial we end early (knocked over) the
+    original judged after its lift. None for a row without ``object_rise_m``."""
+    rise = row.get("object_rise_m")
+    if rise is None:
+        return None
+    if row["success"]:
+        return True
+    ran = row.get("grasp_time_s") is not None and row["failure_reason"] in ("missed", "slipped")
+    return bool(ran and rise >= LIFT_MIN_M)
+
+
 @dataclass(frozen=True)
 class Verdict:
     success: bool
