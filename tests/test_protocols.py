@@ -129,17 +129,20 @@ def test_original_layout_has_the_mico_circles_of_the_task_files():
 
 
 def test_the_layout_changes_only_where_paths_are_placed():
-    """One draw either way: the same speeds, directions, yaws and seeds."""
+    """One draw either way: the same speeds, directions, yaws and seeds; the heights of z
+    motion are the same draws in the task files' range, [0.01, 0.30] m."""
     a = sample_tasks("ur5", "zmotion", OBJECTS, 5, 3)
     b = sample_tasks("ur5", "zmotion", OBJECTS, 5, 3, layout="original")
     for x, y in zip(a, b, strict=True):
-        assert (x.direction, x.object_yaw_rad, x.seed, x.z_start_m, x.speed_mps) == (
+        assert (x.direction, x.object_yaw_rad, x.seed, x.speed_mps) == (
             y.direction,
             y.object_yaw_rad,
             y.seed,
-            y.z_start_m,
             y.speed_mps,
         )
+        for za, zb in ((x.z_start_m, y.z_start_m), (x.z_end_m, y.z_end_m)):
+            assert 0.01 <= zb <= 0.30
+            assert (za - 0.01) / 0.39 == pytest.approx((zb - 0.01) / 0.29)
     assert any(x.theta_deg != y.theta_deg for x, y in zip(a, b, strict=True))
 
 

@@ -267,7 +267,7 @@ OPTIONS: tuple[Option, ...] = (
         TASK_LAYOUTS[0],
         "where paths are placed: theta all around the base (the paper's text), or as the "
         "original code's task files (UR5 linear paths on the hand's side of the base, Mico "
-        "within +-60 deg)",
+        "within +-60 deg; z motion's heights up to 0.30 m)",
         choices=TASK_LAYOUTS,
         stage="task",
     ),

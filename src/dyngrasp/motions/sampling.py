@@ -11,7 +11,8 @@ Draws: ``theta_deg`` uniform in [0, 360) (the ``"original"`` layout: in the rang
 original code's task files, one draw either way); ``distance_m`` uniform in the robot's
 range;
 ``direction`` +1 or -1 with equal odds; ``object_yaw_rad`` uniform in [0, 2 pi);
-zmotion: ``z_start_m``, ``z_end_m`` uniform in [0.01, 0.4]; obstacles: placed by
+zmotion: ``z_start_m``, ``z_end_m`` uniform in [0.01, 0.4] ([0.01, 0.30] in the original
+layout, as its task files); obstacles: placed by
 :func:`dyngrasp.motions.layout.place_obstacles`; slab: (theta, r) redrawn until the slab
 clears the robot at home (:func:`dyngrasp.motions.layout.slab_clear_of_home`).
 """
@@ -26,7 +27,7 @@ import numpy as np
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.motions.layout import place_obstacles, slab_clear_of_home
-from dyngrasp.motions.scenarios import Z_MOTION_RANGE_M, get_scenario
+from dyngrasp.motions.scenarios import get_scenario
 from dyngrasp.motions.task import FLOOR_PAD_Z_M, Task, robot_names
 from dyngrasp.objects import get_object
 from dyngrasp.options import TASK_LAYOUTS
@@ -104,7 +105,7 @@ def sample_task(
     yaw = float(rng.uniform(0.0, 2.0 * math.pi))
     z_start = z_end = FLOOR_PAD_Z_M
     if spec.z_motion:
-        z_start, z_end = (float(z) for z in rng.uniform(*Z_MOTION_RANGE_M, size=2))
+        z_start, z_end = (float(z) for z in rng.uniform(*spec.z_range_m(layout), size=2))
     obstacles = ()
     if spec.obstacles:
         obstacles = place_obstacles(math.radians(theta_deg), distance, spec.length_m, object, rng)

@@ -35,6 +35,8 @@ PATH_SINE = "sine"
 LENGTH_M = 1.0
 #: Range (m) of the pad-centre start and end heights in the zmotion scenario (paper).
 Z_MOTION_RANGE_M = (0.01, 0.4)
+#: The same range in the original code's task files (both robots: 0.010-0.300 m).
+ORIGINAL_Z_MOTION_RANGE_M = (0.01, 0.30)
 #: Speed gained (m/s) over the varyspeed path: 1 -> 3 cm/s Mico, 3 -> 5 cm/s UR5 (paper).
 VARYSPEED_GAIN_MPS = 0.02
 
@@ -132,6 +134,13 @@ class Scenario:
         by_scenario = ORIGINAL_THETA_DEG[parameter_robot(robot)]
         return by_scenario.get(self.name, by_scenario["*"])
 
+    def z_range_m(self, layout: str = TASK_LAYOUTS[0]) -> tuple[float, float]:
+        """The range (m) the pad's start and end heights are drawn from (z motion) in
+        ``layout``: the paper's text, or the original's task files."""
+        if _layout(layout) == "original":
+            return ORIGINAL_Z_MOTION_RANGE_M
+        return Z_MOTION_RANGE_M
+
     @property
     def length_m(self) -> float:
         """Path length l (m)."""
@@ -141,7 +150,7 @@ class Scenario:
 def _layout(layout: str) -> str:
     """``layout`` checked: "all-around" (theta in [0, 360) degrees, r in
     :data:`DISTANCE_RANGE_M`, the paper's text) or "original" (:data:`ORIGINAL_THETA_DEG`,
-    :data:`ORIGINAL_DISTANCE_M`)."""
+    :data:`ORIGINAL_DISTANCE_M`, :data:`ORIGINAL_Z_MOTION_RANGE_M`)."""
     if layout not in TASK_LAYOUTS:
         raise DyngraspError(
             f"unknown task layout {layout!r}: choose one of {', '.join(TASK_LAYOUTS)}"
