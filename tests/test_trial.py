@@ -212,3 +212,30 @@ def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():
     assert to_grasp <= 1.1 * b + np.linalg.norm(a["estimate_m"]) + 1e-3
     assert 0.0 <= a["angle_deg"] <= 20.0 + 1.0
     assert np.linalg.norm(a["velocity_mps"]) == pytest.approx(task.speed_mps, rel=1e-3)
+
+
+def _blocked_task():
+    """A UR5 linear task with a soup can standing on the path 2 cm ahead of the pad:
+    the conveyor runs the cube into it within the first second."""
+    from dyngrasp.motions import Task
+    from dyngrasp.motions.paths import ConveyorMotion
+
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    motion = ConveyorMotion(task)
+    ahead = motion.position(0.0) + 0.11 * motion.velocity(0.0) / task.speed_mps
+    can = {"object": "tomato_soup_can", "pose": [ahead[0], ahead[1], 0.051, 0, 0, 0, 1]}
+    return Task.from_dict({**task.to_dict(), "scenario": "obstacles", "obstacles": [can]})
+
+
+def test_a_knock_over_ends_the_trial_or_under_continue_lets_it_go_on():
+    task = _blocked_task()
+    stop = run_trial(task, FAST)
+    assert (stop.success, stop.failure_reason) == (False, "knocked_over")
+    assert stop.knocked_over_s is not None and stop.knocked_over_s == stop.sim_time_s
+    go_on = run_trial(task, replace(FAST, knock_over="continue"))
+    assert go_on.knocked_over_s == stop.knocked_over_s
+    assert go_on.sim_time_s > stop.sim_time_s
+    # it went on: a success, or knocked over at the end, or stopped later by another
+    # reason (here the arm meets the can the cube pushed off its place)
+    assert go_on.success or go_on.failure_reason in ("knocked_over", "collision")
+    assert run_trial(sample_tasks("ur5", "linear", ["cube"], 1, 0)[0], FAST).knocked_over_s is None

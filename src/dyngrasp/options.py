@@ -41,6 +41,9 @@ from dyngrasp.pipeline.config import (
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
 TASK_LAYOUTS = ("all-around", "original")
 
+#: What knocking the target or an obstacle over does (the ``knock_over`` option).
+KNOCK_OVERS = ("stop", "continue")
+
 #: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
 #: option): the trial's predictor, or the truth (the conveyor's future path).
 SINUSOID_PREDICTIONS = ("predictor", "truth")
@@ -335,6 +338,14 @@ OPTIONS: tuple[Option, ...] = (
         choices=("rm", "reach"),
     ),
     Option(
+        "knock_over",
+        str,
+        KNOCK_OVERS[0],
+        "what knocking the target or an obstacle over does: ends the trial as a failure, or "
+        "the trial goes on and is judged by its final lift, as the original's were",
+        choices=KNOCK_OVERS,
+    ),
+    Option(
         "sinusoid_prediction",
         str,
         "predictor",
@@ -365,6 +376,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "final_approach": "joint-linear",
         "kf_tuning": "original",
         "ablation_base": "reach",
+        "knock_over": "continue",
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

@@ -47,6 +47,9 @@ class TrialResult:
     #: counts an object left on a rising pad (z motion) as lifted; our judge does not.
     #: None for a trial that did not run.
     object_rise_m: float | None = None
+    #: When (s, simulated) the target or an obstacle was first knocked over; None if
+    #: never. Under ``knock_over`` "continue" a trial goes on after it.
+    knocked_over_s: float | None = None
     version: str = __version__
 
     @classmethod

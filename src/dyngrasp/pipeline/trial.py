@@ -87,6 +87,7 @@ def run_trial(
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
     approach: dict[str, object] = {}
+    knocked: dict[str, float] = {}
     method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind)
@@ -99,7 +100,9 @@ def run_trial(
             recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
         parts["setup"] = time.perf_counter() - wall0
-        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline, approach)
+        success, reason = _drive(
+            world, ctrl, task, opts, recorder, parts, deadline, approach, knocked
+        )
         rise_m = world.target_pose().position[2] - world.target_start.position[2]
     except BaseException:
         if recorder is not None:
@@ -139,6 +142,7 @@ def run_trial(
         approach_offset=approach or None,
         prediction_sources=_fractions(s.prediction_sources),
         object_rise_m=round(float(rise_m), 5),
+        knocked_over_s=knocked.get("t"),
     )
 
 
@@ -236,11 +240,15 @@ def _drive(
     parts: dict[str, float],
     deadline: float | None = None,
     approach: dict | None = None,
+    knocked: dict | None = None,
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
     ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. When the
-    final approach is planned, ``approach`` receives :func:`approach_offset`."""
+    final approach is planned, ``approach`` receives :func:`approach_offset`. The first
+    knock-over's simulated time goes to ``knocked["t"]``; under ``knock_over`` "continue"
+    the trial goes on: it fails as ``knocked_over`` at its end unless its final lift
+    succeeds or another reason (a collision, the wall limit) stops it first."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
@@ -248,6 +256,7 @@ def _drive(
     active = JointTrajectory.hold(world.robot.home)
     close_at = done_at = None
     was_lifted = False
+    go_on = opts.knock_over == "continue"
     limit = world.motion.duration
     try:
         while True:
@@ -292,14 +301,22 @@ def _drive(
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
                 reason = judge.monitor(world, target_in_hand=world.gripper_closed)
+                if reason == "knocked_over" and knocked is not None:
+                    knocked.setdefault("t", round(world.t, 6))
+                    if go_on:
+                        reason = None
                 if reason is not None:
                     return False, reason
                 if world.gripper_closed and judge.lifted(world):
                     was_lifted = True
             if done_at is not None and world.t >= done_at:
                 verdict = judge.judge_hold(world, was_lifted)
+                if not verdict.success and knocked:
+                    return False, "knocked_over"
                 return verdict.success, verdict.failure_reason
             if done_at is None and world.t >= limit:
+                if knocked:
+                    return False, "knocked_over"
                 reached = any(Status(k).found_grasp for k in ctrl.stats.statuses)
                 return False, "timeout" if reached else "unreachable"
             parts["judge"] += clock() - t3
