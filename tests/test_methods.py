@@ -11,6 +11,7 @@ from dyngrasp.pipeline.methods import METHODS, TABLE1_METHODS, Method, get_metho
 from dyngrasp.pipeline.rankers import (
     FILTER_SIZE,
     AllGrasps,
+    FixedRandomRanker,
     MergedRanker,
     MotionAwareRanker,
     RandomRanker,
@@ -102,3 +103,12 @@ def test_rankings_are_what_they_say():
     again = RandomRanker().rank(grasps, pose, vel, np.random.default_rng(1))
     assert len(set(drawn.tolist())) == 10 and drawn.tolist() == again.tolist()
     assert AllGrasps().rank(grasps, pose, vel, rng, size=3).tolist() == list(range(len(grasps)))
+    # the baseline redraws each cycle; the fixed filter keeps its first draw
+    gen = np.random.default_rng(2)
+    cycles = [RandomRanker().rank(grasps, pose, vel, gen).tolist() for _ in range(3)]
+    assert len({tuple(c) for c in cycles}) > 1
+    fixed, gen = FixedRandomRanker(), np.random.default_rng(2)
+    first = fixed.rank(grasps, pose, vel, gen)
+    assert len(set(first.tolist())) == 10
+    for _ in range(3):
+        assert fixed.rank(grasps, pose, vel, gen).tolist() == first.tolist()

@@ -18,6 +18,9 @@ collision-free IK (the top slab hides the best-ranked ones), the next 10 of the 
 tried, and so on down the whole database; and the lift clears the conveyor's estimated
 rise during the lift and the hold (z motion).
 
+For diagnosis, ``fixed``: 10 database grasps drawn at random once per trial and kept, a
+filter as arbitrary as the baseline's but stable.
+
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
 
@@ -137,6 +140,11 @@ METHODS: dict[str, Method] = {
         Method("reach", "top 10 by reachability", ranking="reach"),
         Method("motion", "top 10 by motion-aware quality", ranking="motion"),
         Method("baseline", "10 database grasps drawn at random each cycle", ranking="random"),
+        Method(
+            "fixed",
+            "10 database grasps drawn at random once per trial (what stability alone is worth)",
+            ranking="fixed-random",
+        ),
         Method(
             "noseed",
             "the ablation base (rm; reach in the paper protocol) without trajectory seeding",

@@ -11,6 +11,7 @@ generator. ``charged`` says whether the budget clock charges the ranking (the pa
 * :class:`MergedRanker`: the first ``size`` distinct grasps taking from several rankings
   in turn (``rm``: the top 5 of each, filled to 10 when they overlap);
 * :class:`RandomRanker`: ``size`` grasps drawn at random each cycle (the baseline);
+* :class:`FixedRandomRanker`: ``size`` grasps drawn at random once per trial;
 * :class:`AllGrasps`: every grasp, in database order.
 
 :data:`RANKERS` names each, how to build it for a robot and object, and what it loads.
@@ -118,6 +119,21 @@ class RandomRanker(GraspRanker):
         return rng.choice(n, size=min(size, n), replace=False)
 
 
+class FixedRandomRanker(GraspRanker):
+    """``size`` distinct grasps drawn at random (the trial's generator) at the first
+    cycle and kept for the whole trial: an arbitrary filter that never changes, to tell
+    what a stable choice is worth from what ranking by quality is."""
+
+    def __init__(self) -> None:
+        self._chosen: np.ndarray | None = None
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        n = len(grasps)
+        if self._chosen is None or len(self._chosen) != min(size, n):
+            self._chosen = rng.choice(n, size=min(size, n), replace=False)
+        return self._chosen.copy()
+
+
 class AllGrasps(GraspRanker):
     """Every grasp, in the set's order, whatever ``size``."""
 
@@ -159,6 +175,7 @@ RANKERS: dict[str, RankerKind] = {
     "reach": RankerKind(lambda robot, obj: ReachabilityRanker(robot), ("reachability",)),
     "motion": RankerKind(lambda robot, obj: MotionAwareRanker(robot, obj), ("motion-aware",)),
     "random": RankerKind(lambda robot, obj: RandomRanker()),
+    "fixed-random": RankerKind(lambda robot, obj: FixedRandomRanker()),
     "all": RankerKind(lambda robot, obj: AllGrasps()),
 }
 """The rankings by name (a method's ``ranking``)."""
