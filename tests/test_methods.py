@@ -103,6 +103,13 @@ def test_rankings_are_what_they_say():
     again = RandomRanker().rank(grasps, pose, vel, np.random.default_rng(1))
     assert len(set(drawn.tolist())) == 10 and drawn.tolist() == again.tolist()
     assert AllGrasps().rank(grasps, pose, vel, rng, size=3).tolist() == list(range(len(grasps)))
+    # the swapped network scores each grasp as the plain one scores the swapped set
+    swapped = MotionAwareRanker(robot, "sugar_box", swapped=True)
+    turned = replace(grasps, grasps=grasps.pregrasps, pregrasps=grasps.grasps)
+    np.testing.assert_allclose(
+        swapped.scores(grasps, obj, vel), motion.scores(turned, obj, vel), rtol=1e-5, atol=1e-6
+    )
+    assert not np.allclose(swapped.scores(grasps, obj, vel), motion.scores(grasps, obj, vel))
     # the baseline redraws each cycle; the fixed filter keeps its first draw
     gen = np.random.default_rng(2)
     cycles = [RandomRanker().rank(grasps, pose, vel, gen).tolist() for _ in range(3)]

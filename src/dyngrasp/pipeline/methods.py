@@ -19,7 +19,9 @@ tried, and so on down the whole database; and the lift clears the conveyor's est
 rise during the lift and the hold (z motion).
 
 For diagnosis, ``fixed``: 10 database grasps drawn at random once per trial and kept, a
-filter as arbitrary as the baseline's but stable.
+filter as arbitrary as the baseline's but stable; ``motion-swapped`` and ``rm-swapped``:
+``motion`` and ``rm`` with the motion-aware network given each grasp and its pre-grasp
+in each other's place, the original code's run-time mistake, to measure what it did.
 
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
@@ -140,6 +142,18 @@ METHODS: dict[str, Method] = {
         Method("reach", "top 10 by reachability", ranking="reach"),
         Method("motion", "top 10 by motion-aware quality", ranking="motion"),
         Method("baseline", "10 database grasps drawn at random each cycle", ranking="random"),
+        Method(
+            "motion-swapped",
+            "motion with grasp and pre-grasp swapped in the network's input, as the "
+            "original's run time did (diagnosis)",
+            ranking="motion-swapped",
+        ),
+        Method(
+            "rm-swapped",
+            "rm with grasp and pre-grasp swapped in the motion-aware network's input, as "
+            "the original's run time did (diagnosis)",
+            ranking="rm-swapped",
+        ),
         Method(
             "fixed",
             "10 database grasps drawn at random once per trial (what stability alone is worth)",

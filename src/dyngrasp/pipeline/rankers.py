@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -84,18 +84,34 @@ class ReachabilityRanker(ScoredRanker):
 
 class MotionAwareRanker(ScoredRanker):
     """By the motion-aware quality network of the robot's gripper and the object, at the
-    estimated planar speed and direction of motion (object frame)."""
+    estimated planar speed and direction of motion (object frame).
 
-    def __init__(self, robot: RobotSpec, object_name: str) -> None:
+    ``swapped``: the network is given each grasp as its pre-grasp and the pre-grasp as
+    its grasp, as the original code did at run time (its mistake, reproduced only to
+    measure what it did to the paper's motion-aware columns)."""
+
+    def __init__(self, robot: RobotSpec, object_name: str, swapped: bool = False) -> None:
         from dyngrasp.quality.model import MotionAwareModel
 
         self.model = MotionAwareModel.load(robot.name, object_name)
+        self.swapped = swapped
+        self._swaps: dict[int, tuple[GraspSet, GraspSet]] = {}
+
+    def _inputs(self, grasps: GraspSet) -> GraspSet:
+        if not self.swapped:
+            return grasps
+        found = self._swaps.get(id(grasps))
+        if found is None or found[0] is not grasps:
+            swap = replace(grasps, grasps=grasps.pregrasps, pregrasps=grasps.grasps)
+            found = self._swaps[id(grasps)] = (grasps, swap)
+        return found[1]
 
     def scores(self, grasps, obj, velocity) -> np.ndarray:
         from dyngrasp.quality.features import direction_in_object_frame
 
         speed = float(np.linalg.norm(velocity[:2]))
-        return self.model.predict(grasps, speed, direction_in_object_frame(velocity, obj))
+        direction = direction_in_object_frame(velocity, obj)
+        return self.model.predict(self._inputs(grasps), speed, direction)
 
 
 class MergedRanker(GraspRanker):
@@ -174,6 +190,15 @@ RANKERS: dict[str, RankerKind] = {
     ),
     "reach": RankerKind(lambda robot, obj: ReachabilityRanker(robot), ("reachability",)),
     "motion": RankerKind(lambda robot, obj: MotionAwareRanker(robot, obj), ("motion-aware",)),
+    "motion-swapped": RankerKind(
+        lambda robot, obj: MotionAwareRanker(robot, obj, swapped=True), ("motion-aware",)
+    ),
+    "rm-swapped": RankerKind(
+        lambda robot, obj: MergedRanker(
+            [ReachabilityRanker(robot), MotionAwareRanker(robot, obj, swapped=True)]
+        ),
+        ("reachability", "motion-aware"),
+    ),
     "random": RankerKind(lambda robot, obj: RandomRanker()),
     "fixed-random": RankerKind(lambda robot, obj: FixedRandomRanker()),
     "all": RankerKind(lambda robot, obj: AllGrasps()),
