@@ -66,6 +66,9 @@ def test_without_prediction_the_hand_closes_where_the_object_was():
     assert blind.grasp_time_s is not None and kf.grasp_time_s is not None
     assert (blind.success, blind.failure_reason) == (False, "missed")
     assert kf.success
+    # the original's verdict reads the target's rise: the lifted cube rose, the missed one
+    # stayed on the flat path
+    assert kf.object_rise_m >= 0.03 and abs(blind.object_rise_m) < 0.01
 
 
 def test_run_from_a_task_file_prints_the_result_contract(tmp_path, capsys):
@@ -188,6 +191,13 @@ def test_prediction_sources_of_a_kalman_trial():
     assert run_trial(task, FAST).prediction_sources == {"kf": 1.0}
 
 
+def test_a_sinusoid_under_the_truth_is_predicted_from_the_path():
+    task = sample_tasks("ur5", "sinusoid", ["cube"], 1, 0)[0]
+    r = run_trial(task, replace(FAST, sinusoid_prediction="truth"))
+    assert r.prediction_sources == {"path": 1.0}
+    assert r.grasp_time_s is not None
+
+
 def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():
     """CANGRASP held on the estimate: against the true object pose the TCP is within
     1.1 b of the true grasp, give or take the estimate's error; the conveyor's velocity
@@ -202,3 +212,30 @@ def test_the_row_says_where_the_arm_was_against_the_truth_at_cangrasp():
     assert to_grasp <= 1.1 * b + np.linalg.norm(a["estimate_m"]) + 1e-3
     assert 0.0 <= a["angle_deg"] <= 20.0 + 1.0
     assert np.linalg.norm(a["velocity_mps"]) == pytest.approx(task.speed_mps, rel=1e-3)
+
+
+def _blocked_task():
+    """A UR5 linear task with a soup can standing on the path 2 cm ahead of the pad:
+    the conveyor runs the cube into it within the first second."""
+    from dyngrasp.motions import Task
+    from dyngrasp.motions.paths import ConveyorMotion
+
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    motion = ConveyorMotion(task)
+    ahead = motion.position(0.0) + 0.11 * motion.velocity(0.0) / task.speed_mps
+    can = {"object": "tomato_soup_can", "pose": [ahead[0], ahead[1], 0.051, 0, 0, 0, 1]}
+    return Task.from_dict({**task.to_dict(), "scenario": "obstacles", "obstacles": [can]})
+
+
+def test_a_knock_over_ends_the_trial_or_under_continue_lets_it_go_on():
+    task = _blocked_task()
+    stop = run_trial(task, FAST)
+    assert (stop.success, stop.failure_reason) == (False, "knocked_over")
+    assert stop.knocked_over_s is not None and stop.knocked_over_s == stop.sim_time_s
+    go_on = run_trial(task, replace(FAST, knock_over="continue"))
+    assert go_on.knocked_over_s == stop.knocked_over_s
+    assert go_on.sim_time_s > stop.sim_time_s
+    # it went on: a success, or knocked over at the end, or stopped later by another
+    # reason (here the arm meets the can the cube pushed off its place)
+    assert go_on.success or go_on.failure_reason in ("knocked_over", "collision")
+    assert run_trial(sample_tasks("ur5", "linear", ["cube"], 1, 0)[0], FAST).knocked_over_s is None

@@ -41,6 +41,13 @@ from dyngrasp.pipeline.config import (
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
 TASK_LAYOUTS = ("all-around", "original")
 
+#: What knocking the target or an obstacle over does (the ``knock_over`` option).
+KNOCK_OVERS = ("stop", "continue")
+
+#: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
+#: option): the trial's predictor, or the truth (the conveyor's future path).
+SINUSOID_PREDICTIONS = ("predictor", "truth")
+
 
 def _kf_tunings() -> Sequence[str]:
     from dyngrasp.prediction.factory import KF_TUNINGS
@@ -263,7 +270,7 @@ OPTIONS: tuple[Option, ...] = (
         TASK_LAYOUTS[0],
         "where paths are placed: theta all around the base (the paper's text), or as the "
         "original code's task files (UR5 linear paths on the hand's side of the base, Mico "
-        "within +-60 deg)",
+        "within +-60 deg; z motion's heights up to 0.30 m)",
         choices=TASK_LAYOUTS,
         stage="task",
     ),
@@ -323,6 +330,31 @@ OPTIONS: tuple[Option, ...] = (
         applies_when=("predictor", ("kf",)),
     ),
     Option(
+        "ablation_base",
+        str,
+        "rm",
+        "the method the ablations noseed and nopred take a part from: rm (the paper's text, "
+        "its best model), or reach (the original's run scripts)",
+        choices=("rm", "reach"),
+    ),
+    Option(
+        "knock_over",
+        str,
+        KNOCK_OVERS[0],
+        "what knocking the target or an obstacle over does: ends the trial as a failure, or "
+        "the trial goes on and is judged by its final lift, as the original's were",
+        choices=KNOCK_OVERS,
+    ),
+    Option(
+        "sinusoid_prediction",
+        str,
+        "predictor",
+        "what predicts the object in the sinusoid scenario: the trial's predictor, or the "
+        "conveyor's true future path (the original's runs of that column; privileged); "
+        "nopred predicts nothing either way",
+        choices=SINUSOID_PREDICTIONS,
+    ),
+    Option(
         "protocol",
         str,
         "dyngrasp",
@@ -343,6 +375,8 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "pick_cost": "both",
         "final_approach": "joint-linear",
         "kf_tuning": "original",
+        "ablation_base": "reach",
+        "knock_over": "continue",
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

@@ -5,7 +5,9 @@ Table I of the paper (grasps from the database; 10 grasps tried per cycle):
 * ``rm``: top 5 by reachability together with top 5 by motion-aware quality ("Ours (R+M)");
 * ``reach``: top 10 by reachability; ``motion``: top 10 by motion-aware quality;
 * ``baseline``: 10 grasps drawn at random each cycle;
-* ``noseed``: ``rm`` without trajectory seeding; ``nopred``: ``rm`` without prediction.
+* ``noseed``: the ablation base without trajectory seeding; ``nopred``: without
+  prediction. The base is the trial's ``ablation_base`` option: ``rm`` (the paper's
+  text: "the model with best performance"), or ``reach``, as the original's run scripts.
 
 Beyond the paper: ``rm+`` = ``rm`` whose prediction horizon each cycle is the time the arm
 needs to reach the pre-grasp (the intercept, t = T_arm(pose(t))) instead of the 2/1/0 s rule,
@@ -15,6 +17,11 @@ the pre-grasp and the object keeps moving; and when none of the 10 filtered gras
 collision-free IK (the top slab hides the best-ranked ones), the next 10 of the ranking are
 tried, and so on down the whole database; and the lift clears the conveyor's estimated
 rise during the lift and the hold (z motion).
+
+For diagnosis, ``fixed``: 10 database grasps drawn at random once per trial and kept, a
+filter as arbitrary as the baseline's but stable; ``motion-swapped`` and ``rm-swapped``:
+``motion`` and ``rm`` with the motion-aware network given each grasp and its pre-grasp
+in each other's place, the original code's run-time mistake, to measure what it did.
 
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
@@ -29,7 +36,7 @@ optional predictor and controller overrides, each checked when the method is def
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.grasps import GraspSet
@@ -69,7 +76,8 @@ class Method:
     """A named method: where its grasps come from (``grasps``, a :data:`GRASP_SOURCES`
     name), how each cycle ranks them (``ranking``, a ranker name), the predictor it
     forces (None: the trial's) and its :class:`~dyngrasp.pipeline.config.ControllerConfig`
-    overrides, (field, value) pairs."""
+    overrides, (field, value) pairs. An ``ablation`` takes its ranking from the trial's
+    ``ablation_base`` option (:meth:`on_base`) instead of ``ranking``."""
 
     name: str
     description: str
@@ -77,6 +85,14 @@ class Method:
     ranking: str = "rm"
     predictor: str | None = None
     controller: tuple[tuple[str, object], ...] = ()
+    ablation: bool = False
+
+    def on_base(self, base: str) -> Method:
+        """This method as a trial runs it on the ablation base ``base`` (a method name):
+        an ablation ranks as ``base`` does; any other method is itself."""
+        if not self.ablation:
+            return self
+        return replace(self, ranking=get_method(base).ranking)
 
     def __post_init__(self) -> None:
         if self.grasps not in GRASP_SOURCES:
@@ -126,8 +142,35 @@ METHODS: dict[str, Method] = {
         Method("reach", "top 10 by reachability", ranking="reach"),
         Method("motion", "top 10 by motion-aware quality", ranking="motion"),
         Method("baseline", "10 database grasps drawn at random each cycle", ranking="random"),
-        Method("noseed", "rm without trajectory seeding", controller=(("seeding", False),)),
-        Method("nopred", "rm without motion prediction", predictor="none"),
+        Method(
+            "motion-swapped",
+            "motion with grasp and pre-grasp swapped in the network's input, as the "
+            "original's run time did (diagnosis)",
+            ranking="motion-swapped",
+        ),
+        Method(
+            "rm-swapped",
+            "rm with grasp and pre-grasp swapped in the motion-aware network's input, as "
+            "the original's run time did (diagnosis)",
+            ranking="rm-swapped",
+        ),
+        Method(
+            "fixed",
+            "10 database grasps drawn at random once per trial (what stability alone is worth)",
+            ranking="fixed-random",
+        ),
+        Method(
+            "noseed",
+            "the ablation base (rm; reach in the paper protocol) without trajectory seeding",
+            controller=(("seeding", False),),
+            ablation=True,
+        ),
+        Method(
+            "nopred",
+            "the ablation base (rm; reach in the paper protocol) without motion prediction",
+            predictor="none",
+            ablation=True,
+        ),
         Method(
             "rm+",
             "rm aiming where the arm intercepts the object, estimates brought to the present",

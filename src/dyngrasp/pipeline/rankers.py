@@ -13,6 +13,7 @@ cycle's record.
 * :class:`MergedRanker`: the first ``size`` distinct grasps taking from several rankings
   in turn (``rm``: the top 5 of each, filled to 10 when they overlap);
 * :class:`RandomRanker`: ``size`` grasps drawn at random each cycle (the baseline);
+* :class:`FixedRandomRanker`: ``size`` grasps drawn at random once per trial;
 * :class:`AllGrasps`: every grasp, in database order.
 
 :data:`RANKERS` names each, how to build it for a robot and object, and what it loads.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -119,20 +120,36 @@ class ReachabilityRanker(ScoredRanker):
 
 class MotionAwareRanker(ScoredRanker):
     """By the motion-aware quality network of the robot's gripper and the object, at the
-    estimated planar speed and direction of motion (object frame)."""
+    estimated planar speed and direction of motion (object frame).
+
+    ``swapped``: the network is given each grasp as its pre-grasp and the pre-grasp as
+    its grasp, as the original code did at run time (its mistake, reproduced only to
+    measure what it did to the paper's motion-aware columns)."""
 
     score_name = "motion_aware"
 
-    def __init__(self, robot: RobotSpec, object_name: str) -> None:
+    def __init__(self, robot: RobotSpec, object_name: str, swapped: bool = False) -> None:
         from dyngrasp.quality.model import MotionAwareModel
 
         self.model = MotionAwareModel.load(robot.name, object_name)
+        self.swapped = swapped
+        self._swaps: dict[int, tuple[GraspSet, GraspSet]] = {}
+
+    def _inputs(self, grasps: GraspSet) -> GraspSet:
+        if not self.swapped:
+            return grasps
+        found = self._swaps.get(id(grasps))
+        if found is None or found[0] is not grasps:
+            swap = replace(grasps, grasps=grasps.pregrasps, pregrasps=grasps.grasps)
+            found = self._swaps[id(grasps)] = (grasps, swap)
+        return found[1]
 
     def scores(self, grasps, obj, velocity) -> np.ndarray:
         from dyngrasp.quality.features import direction_in_object_frame
 
         speed = float(np.linalg.norm(velocity[:2]))
-        return self.model.predict(grasps, speed, direction_in_object_frame(velocity, obj))
+        direction = direction_in_object_frame(velocity, obj)
+        return self.model.predict(self._inputs(grasps), speed, direction)
 
 
 class MergedRanker(GraspRanker):
@@ -162,6 +179,21 @@ class RandomRanker(GraspRanker):
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
         n = len(grasps)
         return rng.choice(n, size=min(size, n), replace=False)
+
+
+class FixedRandomRanker(GraspRanker):
+    """``size`` distinct grasps drawn at random (the trial's generator) at the first
+    cycle and kept for the whole trial: an arbitrary filter that never changes, to tell
+    what a stable choice is worth from what ranking by quality is."""
+
+    def __init__(self) -> None:
+        self._chosen: np.ndarray | None = None
+
+    def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        n = len(grasps)
+        if self._chosen is None or len(self._chosen) != min(size, n):
+            self._chosen = rng.choice(n, size=min(size, n), replace=False)
+        return self._chosen.copy()
 
 
 class AllGrasps(GraspRanker):
@@ -204,7 +236,17 @@ RANKERS: dict[str, RankerKind] = {
     ),
     "reach": RankerKind(lambda robot, obj: ReachabilityRanker(robot), ("reachability",)),
     "motion": RankerKind(lambda robot, obj: MotionAwareRanker(robot, obj), ("motion-aware",)),
+    "motion-swapped": RankerKind(
+        lambda robot, obj: MotionAwareRanker(robot, obj, swapped=True), ("motion-aware",)
+    ),
+    "rm-swapped": RankerKind(
+        lambda robot, obj: MergedRanker(
+            [ReachabilityRanker(robot), MotionAwareRanker(robot, obj, swapped=True)]
+        ),
+        ("reachability", "motion-aware"),
+    ),
     "random": RankerKind(lambda robot, obj: RandomRanker()),
+    "fixed-random": RankerKind(lambda robot, obj: FixedRandomRanker()),
     "all": RankerKind(lambda robot, obj: AllGrasps()),
 }
 """The rankings by name (a method's ``ranking``)."""

@@ -115,7 +115,8 @@ def run_trial(
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
     approach: dict[str, object] = {}
-    method = get_method(opts.method)
+    knocked: dict[str, float] = {}
+    method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
     world = World(task, robot, object_kind=opts.object_kind, gui=gui)
     scene = scene_for_task(task, robot)
@@ -130,8 +131,9 @@ def run_trial(
             o.start(world, ctrl)
         parts["setup"] = time.perf_counter() - wall0
         success, reason = _drive(
-            world, ctrl, task, opts, recorder, parts, deadline, approach, observers
+            world, ctrl, task, opts, recorder, parts, deadline, approach, knocked, observers
         )
+        rise_m = world.target_pose().position[2] - world.target_start.position[2]
     except BaseException:
         if recorder is not None:
             recorder.abort()
@@ -169,6 +171,8 @@ def run_trial(
         timing_s={k: round(v, 4) for k, v in parts.items()},
         approach_offset=approach or None,
         prediction_sources=_fractions(s.prediction_sources),
+        object_rise_m=round(float(rise_m), 5),
+        knocked_over_s=knocked.get("t"),
     )
 
 
@@ -205,9 +209,13 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
     """The trial's controller: the arm as it moves under ``arm_limits``, the options'
     controller fields, then the method's overrides."""
     grasps = method.make_grasps(task.object, robot, opts.object_kind)
-    name = method.predictor or opts.predictor
+    name = predictor_name(task, method, opts)
     predictor = predictor_for_sensor(
-        name, opts.perception().noise_m, truth=_oracle(world), kf_tuning=opts.kf_tuning
+        name,
+        opts.perception().noise_m,
+        truth=_oracle(world),
+        kf_tuning=opts.kf_tuning,
+        path=world.motion.position,
     )
     config = replace(ControllerConfig(), **opts.controller(), **dict(method.controller))
     return DynamicGraspController(
@@ -222,6 +230,17 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         ranker=method.make_ranker(robot, task.object),
         seed=task.seed,
     )
+
+
+def predictor_name(task: Task, method: Method, opts: TrialOptions) -> str:
+    """The predictor a trial of ``method`` on ``task`` runs: the method's own (nopred's
+    none), else the conveyor's known path ("path") on a sinusoid under
+    ``sinusoid_prediction`` truth, else the trial's ``predictor``."""
+    if method.predictor is not None:
+        return method.predictor
+    if task.scenario == "sinusoid" and opts.sinusoid_prediction == "truth":
+        return "path"
+    return opts.predictor
 
 
 def _oracle(world: World):
@@ -245,12 +264,16 @@ def _drive(
     parts: dict[str, float],
     deadline: float | None = None,
     approach: dict | None = None,
+    knocked: dict | None = None,
     observers: Sequence[TrialObserver] = (),
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
     ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. When the
-    final approach is planned, ``approach`` receives :func:`approach_offset`. The
+    final approach is planned, ``approach`` receives :func:`approach_offset`. The first
+    knock-over's simulated time goes to ``knocked["t"]``; under ``knock_over`` "continue"
+    the trial goes on: it fails as ``knocked_over`` at its end unless its final lift
+    succeeds or another reason (a collision, the wall limit) stops it first. The
     ``observers`` are told of each observation, command and step (their time counts in
     the part they are called from)."""
     clock = time.perf_counter
@@ -260,6 +283,7 @@ def _drive(
     active = JointTrajectory.hold(world.robot.home)
     close_at = done_at = None
     was_lifted = False
+    go_on = opts.knock_over == "continue"
     limit = world.motion.duration
     try:
         while True:
@@ -310,14 +334,22 @@ def _drive(
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
                 reason = judge.monitor(world, target_in_hand=world.gripper_closed)
+                if reason == "knocked_over" and knocked is not None:
+                    knocked.setdefault("t", round(world.t, 6))
+                    if go_on:
+                        reason = None
                 if reason is not None:
                     return False, reason
                 if world.gripper_closed and judge.lifted(world):
                     was_lifted = True
             if done_at is not None and world.t >= done_at:
                 verdict = judge.judge_hold(world, was_lifted)
+                if not verdict.success and knocked:
+                    return False, "knocked_over"
                 return verdict.success, verdict.failure_reason
             if done_at is None and world.t >= limit:
+                if knocked:
+                    return False, "knocked_over"
                 reached = any(Status(k).found_grasp for k in ctrl.stats.statuses)
                 return False, "timeout" if reached else "unreachable"
             parts["judge"] += clock() - t3
