@@ -4,7 +4,9 @@ Each ranker answers :meth:`GraspRanker.rank` with the indices of at most ``size`
 of a grasp set, given the predicted object pose, the object's *estimated* velocity (m/s,
 world frame, from the predictor: never the true conveyor) and the trial's random
 generator. ``charged`` says whether the budget clock charges the ranking (the paper's
-0.135 s; a random draw or trying every grasp costs nothing).
+0.135 s; a random draw or trying every grasp costs nothing). :meth:`GraspRanker.ranked`
+answers the same indices with the scores that ordered them (:class:`Ranking`), for a
+cycle's record.
 
 * :class:`ReachabilityRanker`: by the reachability map's value at each grasp's TCP pose;
 * :class:`MotionAwareRanker`: by the motion-aware quality network at the estimated motion;
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,11 +35,31 @@ from dyngrasp.robots import RobotSpec
 FILTER_SIZE = 10
 
 
+@dataclass(frozen=True)
+class Ranking:
+    """A ranker's answer: grasp ``indices`` (K,) best first, and per score that ordered
+    them (:attr:`ScoredRanker.score_name`) the score (K,) of each of those grasps."""
+
+    indices: np.ndarray
+    scores: dict[str, np.ndarray] = field(default_factory=dict)
+
+
 class GraspRanker(ABC):
     """The grasps to try this cycle, best first."""
 
     #: Does the budget clock charge this ranking (0.135 s)?
     charged: bool = False
+
+    def ranked(
+        self,
+        grasps: GraspSet,
+        pose: Pose,
+        velocity: np.ndarray,
+        rng: np.random.Generator,
+        size: int = FILTER_SIZE,
+    ) -> Ranking:
+        """:meth:`rank`'s indices with their scores (none for an unscored ranking)."""
+        return Ranking(np.asarray(self.rank(grasps, pose, velocity, rng, size)))
 
     @abstractmethod
     def rank(
@@ -55,6 +77,8 @@ class ScoredRanker(GraspRanker):
     """A ranking by a score per grasp, highest first (ties in database order)."""
 
     charged = True
+    #: The score's name in a :class:`Ranking` (and in a trial recording).
+    score_name: str = "score"
 
     @abstractmethod
     def scores(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -62,14 +86,26 @@ class ScoredRanker(GraspRanker):
 
     def order(self, grasps: GraspSet, obj: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """Every grasp index, best first."""
-        return np.argsort(-self.scores(grasps, obj, velocity), kind="stable")
+        return _order(self.scores(grasps, obj, velocity))
 
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
-        return self.order(grasps, pose.matrix(), velocity)[:size]
+        return self.ranked(grasps, pose, velocity, rng, size).indices
+
+    def ranked(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> Ranking:
+        s = self.scores(grasps, pose.matrix(), velocity)
+        idx = _order(s)[:size]
+        return Ranking(idx, {self.score_name: np.asarray(s)[idx]})
+
+
+def _order(scores: np.ndarray) -> np.ndarray:
+    """Indices of ``scores`` from highest to lowest (ties in index order)."""
+    return np.argsort(-np.asarray(scores), kind="stable")
 
 
 class ReachabilityRanker(ScoredRanker):
     """By the robot's reachability map at each grasp's TCP pose."""
+
+    score_name = "reachability"
 
     def __init__(self, robot: RobotSpec) -> None:
         from dyngrasp.reachability.lookup import ReachabilityMap
@@ -89,6 +125,8 @@ class MotionAwareRanker(ScoredRanker):
     ``swapped``: the network is given each grasp as its pre-grasp and the pre-grasp as
     its grasp, as the original code did at run time (its mistake, reproduced only to
     measure what it did to the paper's motion-aware columns)."""
+
+    score_name = "motion_aware"
 
     def __init__(self, robot: RobotSpec, object_name: str, swapped: bool = False) -> None:
         from dyngrasp.quality.model import MotionAwareModel
@@ -123,8 +161,16 @@ class MergedRanker(GraspRanker):
         self.rankers = rankers
 
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
+        return self.ranked(grasps, pose, velocity, rng, size).indices
+
+    def ranked(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> Ranking:
+        """The merged indices with every ranker's score of each of them."""
         obj = pose.matrix()
-        return merge_top([r.order(grasps, obj, velocity) for r in self.rankers], size)
+        scores = [np.asarray(r.scores(grasps, obj, velocity)) for r in self.rankers]
+        idx = merge_top([_order(s) for s in scores], size)
+        return Ranking(
+            idx, {r.score_name: s[idx] for r, s in zip(self.rankers, scores, strict=True)}
+        )
 
 
 class RandomRanker(GraspRanker):

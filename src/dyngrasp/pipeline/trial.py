@@ -11,13 +11,19 @@ The loop, at 240 Hz of simulated time:
 
 A trial is reproducible from its task line: the world, the planner's randomness and the
 IK seeds all derive from ``task.seed`` (the measured clock excepted).
+
+Observers (:class:`TrialObserver`: a recording, the live window) watch the loop: they are
+told of the world and controller, of every observation delivered, every command and every
+physics step, and change none of them.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -28,6 +34,7 @@ from dyngrasp.options import TrialOptions
 from dyngrasp.pipeline.clock import ComputeClock
 from dyngrasp.pipeline.controller import (
     ArmState,
+    Command,
     ControllerConfig,
     DynamicGraspController,
     Status,
@@ -75,13 +82,34 @@ TIMING_PARTS = (
 )
 
 
+class TrialObserver(Protocol):
+    """Watches a trial's loop without changing it (a recording, the live window)."""
+
+    def start(self, world: World, controller: DynamicGraspController) -> None:
+        """The world and controller are built; nothing has run yet."""
+
+    def observe(self, t: float, pose: Pose | None) -> None:
+        """The controller received the observation captured at ``t`` (s)."""
+
+    def cycle(self, cmd: Command) -> None:
+        """A controller cycle answered ``cmd``."""
+
+    def after_step(self, world: World) -> None:
+        """The world advanced one physics step."""
+
+
 def run_trial(
-    task: Task, options: TrialOptions | None = None, wall_limit_s: float | None = None
+    task: Task,
+    options: TrialOptions | None = None,
+    wall_limit_s: float | None = None,
+    observers: Sequence[TrialObserver] = (),
+    gui: bool = False,
 ) -> TrialResult:
     """Run one trial of ``task`` and judge it. ``wall_limit_s``: seconds of wall time
     (from the start, setup included) after which the trial stops with failure reason
     ``wall_limit`` (checked every :data:`MONITOR_EVERY_STEPS` physics steps); None: no
-    limit."""
+    limit. ``observers`` watch the loop; ``gui``: the world opens PyBullet's window
+    (:class:`~dyngrasp.sim.world.World`)."""
     opts = options or TrialOptions()
     wall0 = time.perf_counter()
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
@@ -90,18 +118,20 @@ def run_trial(
     knocked: dict[str, float] = {}
     method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
-    world = World(task, robot, object_kind=opts.object_kind)
+    world = World(task, robot, object_kind=opts.object_kind, gui=gui)
     scene = scene_for_task(task, robot)
     recorder = None
     try:
         if opts.video:
-            from dyngrasp.sim.video import VideoRecorder
+            from dyngrasp.sim.video import VideoRecorder, camera_target
 
-            recorder = VideoRecorder(opts.video, world.client, target=_camera_target(task))
+            recorder = VideoRecorder(opts.video, world.client, target=camera_target(task))
         ctrl = _controller(task, robot, method, opts, world, scene)
+        for o in observers:
+            o.start(world, ctrl)
         parts["setup"] = time.perf_counter() - wall0
         success, reason = _drive(
-            world, ctrl, task, opts, recorder, parts, deadline, approach, knocked
+            world, ctrl, task, opts, recorder, parts, deadline, approach, knocked, observers
         )
         rise_m = world.target_pose().position[2] - world.target_start.position[2]
     except BaseException:
@@ -175,12 +205,6 @@ def approach_offset(world: World, ctrl: DynamicGraspController, q: np.ndarray) -
     }
 
 
-def _camera_target(task: Task) -> tuple[float, float, float]:
-    r = 0.5 * task.distance_m
-    th = task.theta_rad
-    return (r * np.cos(th), r * np.sin(th), 0.15)
-
-
 def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, scene):
     """The trial's controller: the arm as it moves under ``arm_limits``, the options'
     controller fields, then the method's overrides."""
@@ -241,6 +265,7 @@ def _drive(
     deadline: float | None = None,
     approach: dict | None = None,
     knocked: dict | None = None,
+    observers: Sequence[TrialObserver] = (),
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
@@ -248,7 +273,9 @@ def _drive(
     final approach is planned, ``approach`` receives :func:`approach_offset`. The first
     knock-over's simulated time goes to ``knocked["t"]``; under ``knock_over`` "continue"
     the trial goes on: it fails as ``knocked_over`` at its end unless its final lift
-    succeeds or another reason (a collision, the wall limit) stops it first."""
+    succeeds or another reason (a collision, the wall limit) stops it first. The
+    ``observers`` are told of each observation, command and step (their time counts in
+    the part they are called from)."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
@@ -269,9 +296,13 @@ def _drive(
             parts["sensor"] += t1 - t0
             for stamp, pose in delivered:
                 ctrl.observe(stamp, pose)
+                for o in observers:
+                    o.observe(stamp, pose)
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
+                for o in observers:
+                    o.cycle(cmd)
                 if cmd.status is Status.APPROACHING and approach is not None:
                     approach.update(approach_offset(world, ctrl, q))
                 if cmd.compute_s > 0 or cmd.trajectory is not None:
@@ -297,6 +328,8 @@ def _drive(
             t3 = clock()
             if recorder is not None:
                 recorder.maybe_capture(world.t)
+            for o in observers:
+                o.after_step(world)
             if world.step_count % MONITOR_EVERY_STEPS == 0:
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
