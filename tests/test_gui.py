@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import shutil
 import subprocess
 import sys
@@ -79,26 +80,35 @@ w.close()
 
 @pytest.fixture
 def xvfb():
-    """A virtual X display (Xvfb) for this test: its DISPLAY name."""
+    """A virtual X display (Xvfb) for this test: its DISPLAY name. Xvfb picks a free
+    display itself (``-displayfd``) and names it once it accepts connections, so tests
+    running at the same time never race for one."""
     exe = shutil.which("Xvfb")
     if exe is None:
         pytest.skip("no Xvfb (Debian: apt-get install -y xvfb; .ci/run does this as root)")
-    for n in range(90, 110):
-        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
-            break
+    read, write = os.pipe()
     proc = subprocess.Popen(
-        [exe, f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        [exe, "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        pass_fds=(write,),
     )
+    os.close(write)
     try:
-        deadline = time.monotonic() + 20
-        while not Path(f"/tmp/.X11-unix/X{n}").exists():
-            if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"Xvfb :{n} did not start")
-            time.sleep(0.1)
-        yield f":{n}"
+        answer = b""
+        deadline = time.monotonic() + 30
+        while not answer.endswith(b"\n"):
+            ready, _, _ = select.select([read], [], [], 0.2)
+            if ready:
+                chunk = os.read(read, 16)
+                if not chunk:
+                    pytest.fail("Xvfb exited before naming its display")
+                answer += chunk
+            elif proc.poll() is not None or time.monotonic() > deadline:
+                pytest.fail("Xvfb did not name a display within 30 s")
+        yield f":{int(answer)}"
     finally:
+        os.close(read)
         proc.terminate()
         proc.wait(timeout=10)
 
