@@ -1,4 +1,13 @@
-"""Where generated files live: the user cache (URDFs, convex decompositions) and shipped data."""
+"""Where files live: the user cache (URDFs, convex decompositions, build checkpoints), the
+user data directory (robots and objects the user registered, and the artifacts built for
+them), and the data shipped inside the package; atomic writes.
+
+The user data directory is ``$DYNGRASP_DATA`` when set, else ``$XDG_DATA_HOME/dyngrasp``,
+else ``~/.local/share/dyngrasp``. It holds ``robots/<name>/`` and ``objects/<name>/`` (one
+registration each) and ``artifacts/{grasps,reachability,quality}/`` laid out as the
+package's ``data/`` is. An artifact is looked up in the package first, then there
+(:func:`find_artifact`).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 DATA_DIR = Path(__file__).parent / "data"
+#: The artifact kinds, each a folder of :data:`DATA_DIR` and of the user's artifacts.
+ARTIFACT_KINDS = ("grasps", "reachability", "quality")
 
 
 def cache_dir(*parts: str) -> Path:
@@ -15,6 +26,30 @@ def cache_dir(*parts: str) -> Path:
     d = root.joinpath(*parts)
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+def data_home() -> Path:
+    """The user data directory (not created here): ``$DYNGRASP_DATA``, else
+    ``$XDG_DATA_HOME/dyngrasp``, else ``~/.local/share/dyngrasp``."""
+    if os.environ.get("DYNGRASP_DATA"):
+        return Path(os.environ["DYNGRASP_DATA"]).expanduser()
+    xdg = os.environ.get("XDG_DATA_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".local" / "share"
+    return base / "dyngrasp"
+
+
+def user_artifact_dir(kind: str) -> Path:
+    """The user's folder of artifacts of ``kind`` (one of :data:`ARTIFACT_KINDS`)."""
+    if kind not in ARTIFACT_KINDS:
+        raise ValueError(f"unknown artifact kind {kind!r}")
+    return data_home() / "artifacts" / kind
+
+
+def find_artifact(kind: str, relative: str) -> Path:
+    """The artifact file ``relative`` (``"ur5/cube.npz"``) of ``kind``: the package's
+    when it ships one, else the user's (which may not exist: where builds write it)."""
+    shipped = DATA_DIR / kind / relative
+    return shipped if shipped.exists() else user_artifact_dir(kind) / relative
 
 
 def atomic_write(path: Path, write: Callable[[Path], None], suffix: str = ".tmp") -> None:

@@ -41,6 +41,7 @@ time with several workers).
 
 from __future__ import annotations
 
+import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -175,7 +176,10 @@ def build_grasps(
 ) -> dict:
     """Build (or resume) and save the grasp database of ``object`` ('all' for every
     object) for ``robot``; returns the build statistics (JSON-ready). ``directory``
-    overrides the output root (default: the package's ``data/grasps``)."""
+    overrides the output root (default: the package's ``data/grasps``; with ``quick``, a
+    new temporary directory, never over a shipped database)."""
+    if directory is None and quick:
+        directory = tempfile.mkdtemp(prefix="dyngrasp-grasps-")
     if object == "all":
         return {
             "objects": [
