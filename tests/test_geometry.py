@@ -49,6 +49,10 @@ def test_rpy_matches_urdf_convention_and_inverts():
     expected = Rotation.from_euler("xyz", rpy).as_matrix()  # extrinsic x, y, z = URDF rpy
     np.testing.assert_allclose(rpy_to_matrix(rpy), expected, atol=1e-12)
     np.testing.assert_allclose(matrix_to_rpy(rpy_to_matrix(rpy)), rpy, atol=1e-12)
+    # At pitch +-pi/2 (gimbal lock) the angles found still give the rotation.
+    locked = np.array([[0.0, np.pi / 2, 0.7], [0.4, -np.pi / 2, -1.1], [0.0, np.pi / 2, 0.0]])
+    m = rpy_to_matrix(locked)
+    np.testing.assert_allclose(rpy_to_matrix(matrix_to_rpy(m)), m, atol=1e-12)
 
 
 def test_wrap_angle_is_periodic_and_half_open():

@@ -202,11 +202,15 @@ def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_rpy(m: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2])."""
+    """Inverse of :func:`rpy_to_matrix` (pitch in [-pi/2, pi/2]). At pitch +-pi/2, where
+    only roll -+ yaw is defined, roll is 0."""
     m = np.asarray(m, float)
     pitch = np.arcsin(np.clip(-m[..., 2, 0], -1.0, 1.0))
-    roll = np.arctan2(m[..., 2, 1], m[..., 2, 2])
-    yaw = np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    locked = np.hypot(m[..., 2, 1], m[..., 2, 2]) < 1e-9
+    roll = np.where(locked, 0.0, np.arctan2(m[..., 2, 1], m[..., 2, 2]))
+    yaw = np.where(
+        locked, np.arctan2(-m[..., 0, 1], m[..., 1, 1]), np.arctan2(m[..., 1, 0], m[..., 0, 0])
+    )
     return np.stack([roll, pitch, yaw], axis=-1)
 
 

@@ -4,7 +4,10 @@ Panda is pybullet_data's ``franka_panda/panda.urdf`` read by :func:`robot_from_u
 joints ``panda_joint1..7``, gripper ``panda_finger_joint1/2`` (0 .. 0.04 m each, stroke
 0.08 m), TCP ``panda_grasptarget`` (0.105 m past ``panda_hand`` along its z, between the
 fingertips; z approach, y closing, as our TCP convention wants; a URDF without that link
-gets it added at the same offset in a cached copy). Franka's published
+gets it added at the same offset in a cached copy). Its collision meshes are nothing the
+planner can use (it covers boxes and cylinders), so the Panda dyngrasp simulates has each
+replaced by fitted cylinders and boxes, each finger's by one box in its own frame
+(:mod:`dyngrasp.robots.collision_model`; a cached copy). Franka's published
 acceleration limits 15, 7.5, 10, 12.5, 15, 20, 20 rad/s^2; gripper force 70 N (the Franka
 Hand's continuous force); pads about 20 mm long; back-off 0.05 m; home the usual "ready"
 pose ``[0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4]``.
@@ -18,11 +21,12 @@ import numpy as np
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write_text
+from dyngrasp.robots.collision_model import fitted_urdf
 from dyngrasp.robots.from_urdf import robot_from_urdf
 from dyngrasp.robots.kinematics import parse_joints
-from dyngrasp.robots.mico import mico_spec, mico_urdf
+from dyngrasp.robots.mico import mico_spec
 from dyngrasp.robots.spec import RobotSpec
-from dyngrasp.robots.ur5 import ur5_spec, ur5_urdf
+from dyngrasp.robots.ur5 import ur5_spec
 from dyngrasp.robots.urdf import cached_urdf, joint_xml, link_xml
 
 PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -58,15 +62,21 @@ def _panda_with_grasptarget(path: Path) -> Path:
     return cached_urdf("panda", text.replace("</robot>", extra + "\n</robot>"))
 
 
+PANDA_GRIPPER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
 def panda_spec() -> RobotSpec:
-    """The Franka Panda with its hand, from pybullet_data."""
+    """The Franka Panda with its hand, from pybullet_data, its collision meshes replaced
+    by fitted primitives (:mod:`dyngrasp.robots.collision_model`)."""
     path = panda_urdf_path()
-    if "panda_grasptarget" not in {j.child for j in parse_joints(path).values()}:
+    joints = parse_joints(path)
+    if "panda_grasptarget" not in {j.child for j in joints.values()}:
         path = _panda_with_grasptarget(path)
+    fingers = tuple(joints[j].child for j in PANDA_GRIPPER_JOINTS)
     return robot_from_urdf(
-        path,
+        fitted_urdf(path, "panda", fingers),
         arm_joints=[f"panda_joint{i}" for i in range(1, 8)],
-        gripper_joints=["panda_finger_joint1", "panda_finger_joint2"],
+        gripper_joints=PANDA_GRIPPER_JOINTS,
         tcp_link="panda_grasptarget",
         backoff_m=0.05,
         home=PANDA_HOME,
@@ -92,22 +102,11 @@ def get_robot(name: str) -> RobotSpec:
     return _ROBOTS[name]()
 
 
-def urdf_text(name: str) -> str:
-    """The URDF of robot ``name``; Panda's with absolute mesh paths so it loads anywhere."""
-    if name == "ur5":
-        return ur5_urdf()
-    if name == "mico":
-        return mico_urdf()
-    if name == "panda":
-        path = panda_urdf_path()
-        return path.read_text().replace("package://meshes/", f"{path.parent / 'meshes'}/")
-    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
-
-
 def write_urdf(name: str, out_path) -> Path:
-    """Write robot ``name``'s URDF to ``out_path``; returns the path."""
+    """Write robot ``name``'s URDF (the one dyngrasp simulates: mesh names absolute, so it
+    loads anywhere) to ``out_path``; returns the path."""
     out_path = Path(out_path)
-    text = urdf_text(name)
+    text = get_robot(name).urdf_path.read_text()
     if out_path.parent and not out_path.parent.exists():
         raise DyngraspError(f"directory {out_path.parent} does not exist")
     atomic_write_text(out_path, text)
