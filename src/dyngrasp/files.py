@@ -6,7 +6,7 @@ The user data directory is ``$DYNGRASP_DATA`` when set, else ``$XDG_DATA_HOME/dy
 else ``~/.local/share/dyngrasp``. It holds ``robots/<name>/`` and ``objects/<name>/`` (one
 registration each) and ``artifacts/{grasps,reachability,quality}/`` laid out as the
 package's ``data/`` is. An artifact is looked up in the package first, then there
-(:func:`find_artifact`).
+(:func:`find_artifact`). Registrations are named by :func:`check_registration_name`'s rules.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from pathlib import Path
+
+from dyngrasp.errors import DyngraspError
 
 DATA_DIR = Path(__file__).parent / "data"
 #: The artifact kinds, each a folder of :data:`DATA_DIR` and of the user's artifacts.
@@ -50,6 +52,38 @@ def find_artifact(kind: str, relative: str) -> Path:
     when it ships one, else the user's (which may not exist: where builds write it)."""
     shipped = DATA_DIR / kind / relative
     return shipped if shipped.exists() else user_artifact_dir(kind) / relative
+
+
+#: A registration name: a lowercase letter, then up to 31 lowercase letters, digits or ``_``.
+NAME_CHARS = "abcdefghijklmnopqrstuvwxyz0123456789_"
+NAME_MAX = 32
+
+
+def check_registration_name(
+    name: str, what: str, builtin: list[str], registered: list[str]
+) -> None:
+    """DyngraspError unless ``name`` is a valid new name of a ``what`` ("robot",
+    "object"): not one of dyngrasp's own (``builtin``) nor the user's (``registered``)."""
+    ok = 0 < len(name) <= NAME_MAX and name[0].isalpha() and set(name) <= set(NAME_CHARS)
+    if not ok:
+        raise DyngraspError(
+            f"{what} name {name[:40]!r} is not allowed: use 1-{NAME_MAX} lowercase letters, "
+            "digits and _, starting with a letter"
+        )
+    if name in builtin:
+        raise DyngraspError(f"{name!r} is one of dyngrasp's own {what}s: choose another name")
+    if name in registered:
+        raise DyngraspError(
+            f"you have a {what} named {name!r} already: choose another name or remove it "
+            f"with `dyngrasp {what} remove {name}`"
+        )
+
+
+def build_command(robot: str, object_name: str | None = None) -> str:
+    """The command that builds the artifacts ``robot`` (with ``object_name``) lacks, as
+    the errors that find them missing name it."""
+    obj = f" --object {object_name}" if object_name else ""
+    return f"`dyngrasp build all --robot {robot}{obj}` (add --quick for a first version in minutes)"
 
 
 def atomic_write(path: Path, write: Callable[[Path], None], suffix: str = ".tmp") -> None:

@@ -13,8 +13,8 @@ slab 0.02 / 0.03, zmotion 0.03 / 0.05, varyspeed 0.01 -> 0.03 / 0.03 -> 0.05
 sinusoid 0.01 / 0.01.
 
 Distance ``r`` (m): Mico [0.15, 0.4], UR5 [0.3, 0.7], the same range for the linear,
-circular and sinusoidal families. The Panda has no parameters in the paper; its reach
-(0.855 m) is close to the UR5's (0.85 m), so it uses the UR5's (harder) setting.
+circular and sinusoidal families. Other robots use one of these two robots' parameters
+(:func:`dyngrasp.robots.registry.tasks_robot`).
 """
 
 from __future__ import annotations
@@ -62,9 +62,6 @@ ORIGINAL_DISTANCE_M: dict[str, dict[str, tuple[float, float]]] = {
     "mico": {"circular": (0.30, 0.50)},
 }
 
-#: Robots without parameters of their own and the robot whose parameters they use.
-PARAMETER_ALIASES: dict[str, str] = {"panda": "ur5"}
-
 
 def varyspeed_start_speed(end_speed_mps: float) -> float:
     """The start speed v0 (m/s) of the varyspeed scenario for end speed v1 = ``speed_mps``.
@@ -78,10 +75,15 @@ def varyspeed_start_speed(end_speed_mps: float) -> float:
 
 
 def parameter_robot(robot: str) -> str:
-    """The robot whose scenario parameters ``robot`` uses (itself, or its alias)."""
-    name = PARAMETER_ALIASES.get(robot, robot)
+    """The robot whose scenario parameters ``robot`` uses (itself, or the one it takes
+    them from: :func:`dyngrasp.robots.registry.tasks_robot`)."""
+    if robot in DISTANCE_RANGE_M:
+        return robot
+    from dyngrasp.robots.registry import tasks_robot
+
+    name = tasks_robot(robot)
     if name not in DISTANCE_RANGE_M:
-        known = ", ".join(sorted([*DISTANCE_RANGE_M, *PARAMETER_ALIASES]))
+        known = ", ".join(sorted(DISTANCE_RANGE_M))
         raise DyngraspError(f"no scenario parameters for robot {robot!r}: choose one of {known}")
     return name
 

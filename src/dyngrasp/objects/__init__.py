@@ -3,8 +3,17 @@ from dyngrasp.objects.registry import (
     OBSTACLE_NAMES,
     ObjectSpec,
     Primitive,
+    builtin_object_names,
     get_object,
     object_names,
 )
 
-__all__ = ["OBJECTS", "OBSTACLE_NAMES", "ObjectSpec", "Primitive", "get_object", "object_names"]
+__all__ = [
+    "OBJECTS",
+    "OBSTACLE_NAMES",
+    "ObjectSpec",
+    "Primitive",
+    "builtin_object_names",
+    "get_object",
+    "object_names",
+]

@@ -13,12 +13,13 @@ Fitting one mesh (in the frame of its ``<collision>`` origin, scaled by its ``sc
 1. the candidates are the box around the points in the mesh frame and in the frame of
    their principal axes, and the cylinder around them along each of those six axes (its
    cross-section the smallest circle around the projected points, Welzl's algorithm);
-   the one of least volume is the fit;
+   the one of least volume (a box's weighted by :data:`BOX_WEIGHT`) is the fit;
 2. a fit more than :data:`LOOSENESS` times the volume of the points' convex hull is
-   split: the mesh is cut by a plane across one of its principal axes (at
-   :data:`CUT_QUANTILES` of the points along it), each side (with the points where the
-   cut crosses the mesh's edges) fitted again, and the cut of least total volume kept
-   when it is smaller; at most :data:`MAX_DEPTH` cuts deep (four primitives a mesh).
+   split: the mesh is cut by a plane across one of the candidate frames' axes (at
+   :data:`CUT_QUANTILES` of the points along it, and at each of its distinct coordinates
+   when they are few), each side (with the points where the cut crosses the mesh's
+   edges) fitted again, and the cut of least total cost kept when it is smaller; at most
+   :data:`MAX_DEPTH` cuts deep (four primitives a mesh).
 
 Every primitive contains the points it was fitted to, so it contains their convex hull,
 and the pieces of a cut together contain the mesh: the fitted model never leaves a part
@@ -38,20 +39,22 @@ import numpy as np
 from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write_text, cache_dir
 from dyngrasp.geometry import make_transform, matrix_to_rpy, rpy_to_matrix
+from dyngrasp.meshes import read_mesh
 from dyngrasp.robots.urdf import Shape, cached_urdf
 
 #: Version of the fitting rules (part of every fitted URDF's cache key).
-FIT_VERSION = 1
+FIT_VERSION = 2
 #: A fit looser than this (its volume over the convex hull's) is split.
 LOOSENESS = 1.3
 #: Cuts per split: the deepest number of successive cuts of one mesh.
 MAX_DEPTH = 2
 #: Where a split cuts: these quantiles of the points along the cut axis.
 CUT_QUANTILES = (0.2, 0.35, 0.5, 0.65, 0.8)
+#: An axis along which the points take at most this many distinct coordinates is also
+#: cut at each of them.
+FEW_LEVELS = 24
 #: Smallest extent (m) given to a fitted primitive (a flat mesh gets this thickness).
 MIN_EXTENT_M = 1e-3
-#: Mesh formats the fitting reads (by file extension).
-MESH_FORMATS = (".obj", ".stl")
 
 
 #: Fits are compared by volume, a box's counted this many times: the planner's sphere
@@ -173,37 +176,65 @@ def _rpy(rot: np.ndarray) -> tuple[float, float, float]:
     return tuple(float(v) for v in matrix_to_rpy(rot))
 
 
-def best_primitive(points: np.ndarray, frames: list[np.ndarray] | None = None) -> Fit:
-    """The primitive of least :attr:`Fit.cost` among the candidates containing ``points`` (N, 3):
-    boxes in each of ``frames`` (default :func:`_frames`), cylinders along their axes. With
-    the default frames the chosen cylinder's cross-section is the smallest circle."""
+def best_primitive(
+    points: np.ndarray, frames: list[np.ndarray] | None = None, aligned: bool = False
+) -> Fit:
+    """The primitive of least :attr:`Fit.cost` among the candidates containing ``points``
+    (N, 3): boxes in each of ``frames`` (default :func:`_frames`) and cylinders along their
+    axes; ``aligned``, only the box in the mesh frame and the cylinder along its z. Without
+    ``frames`` given the chosen cylinder's cross-section is the smallest circle."""
     exact = frames is None
-    frames = _frames(points) if frames is None else frames
-    fits = []
+    if aligned:
+        frames = [np.eye(3)]
+    elif frames is None:
+        frames = _frames(points)
+    axes = (2,) if aligned else (0, 1, 2)
+    fits, where = [], []
     for rot in frames:
         fits.append(_box_fit(points, rot))
-        fits += [_cylinder_fit(points, rot, k, False) for k in range(3)]
-    best = min(fits, key=lambda f: f.cost)
-    if exact and best.shape.kind == "cylinder":
-        k = fits.index(best)
-        rot, axis = frames[k // 4], k % 4 - 1
-        best = min(best, _cylinder_fit(points, rot, axis, True), key=lambda f: f.cost)
+        where.append(None)
+        for k in axes:
+            fits.append(_cylinder_fit(points, rot, k, False))
+            where.append((rot, k))
+    i = min(range(len(fits)), key=lambda j: fits[j].cost)
+    best = fits[i]
+    if exact and where[i] is not None:
+        best = min(best, _cylinder_fit(points, *where[i], True), key=lambda f: f.cost)
     return best
 
 
+#: Points this close (m) to a cutting plane count as on it.
+ON_PLANE_M = 1e-9
+
+
 def _cut(vertices: np.ndarray, faces: np.ndarray, normal: np.ndarray, offset: float):
-    """The points of each side of the plane ``normal . x = offset`` (with the points where
-    the mesh's edges cross it): (below, above), each (k, 3)."""
+    """The points of each side of the plane ``normal . x = offset``: (below, above), each
+    (k, 3). A side has its vertices, the points where the mesh's edges cross the plane, and
+    the vertices on the plane of the faces it has a part of; a face lying in the plane
+    belongs to the side its solid is on (against its normal). Each face is then inside
+    the convex hull of one side's points or, cut, of both: together they contain the mesh."""
     s = vertices @ normal - offset
+    side = np.where(np.abs(s) <= ON_PLANE_M, 0, np.sign(s)).astype(np.int8)
+    fs = side[faces]
+    lower, upper = np.any(fs < 0, axis=1), np.any(fs > 0, axis=1)
+    flat = ~lower & ~upper
+    if flat.any():
+        tri = vertices[faces[flat]]
+        facing = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]) @ normal
+        lower[np.flatnonzero(flat)[facing >= 0]] = True
+        upper[np.flatnonzero(flat)[facing <= 0]] = True
+    on = side == 0
+    in_lower, in_upper = side < 0, side > 0
+    in_lower[np.unique(faces[lower])] |= on[np.unique(faces[lower])]
+    in_upper[np.unique(faces[upper])] |= on[np.unique(faces[upper])]
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     a, b = s[edges[:, 0]], s[edges[:, 1]]
-    crossing = (a < 0) != (b < 0)
+    sa, sb = side[edges[:, 0]], side[edges[:, 1]]
+    crossing = sa * sb < 0
     t = a[crossing] / (a[crossing] - b[crossing])
     p, q = vertices[edges[crossing, 0]], vertices[edges[crossing, 1]]
     on_plane = p + t[:, None] * (q - p)
-    below = np.vstack([vertices[s <= 0], on_plane])
-    above = np.vstack([vertices[s >= 0], on_plane])
-    return below, above
+    return np.vstack([vertices[in_lower], on_plane]), np.vstack([vertices[in_upper], on_plane])
 
 
 def _used(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -212,39 +243,53 @@ def _used(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return vertices[keep], inverse.reshape(faces.shape)
 
 
-def fit_mesh(vertices: np.ndarray, faces: np.ndarray, depth: int = 0) -> list[Fit]:
+def fit_mesh(
+    vertices: np.ndarray, faces: np.ndarray, depth: int = 0, aligned: bool = False
+) -> list[Fit]:
     """Primitives (mesh frame) that together contain the triangle mesh ``vertices``
-    (N, 3), m, ``faces`` (F, 3): see the module docstring."""
+    (N, 3), m, ``faces`` (F, 3): see the module docstring. ``aligned``: boxes along the
+    mesh frame's axes and cylinders along its z only (an object's procedural stand-in,
+    :class:`dyngrasp.objects.registry.Primitive`), cut across those axes."""
     vertices, faces = _used(np.asarray(vertices, float), np.asarray(faces, np.int64))
-    best = best_primitive(vertices)
+    best = best_primitive(vertices, aligned=aligned)
     if depth >= MAX_DEPTH or len(vertices) < 8 or best.cost <= LOOSENESS * _hull_volume(vertices):
         return [best]
-    frames = _frames(vertices)
+    frames = [np.eye(3)] if aligned else _frames(vertices)
     options = []
     for normal in np.hstack(frames).T:
-        along = vertices @ normal
-        for qtl in CUT_QUANTILES:
-            sides = _cut(vertices, faces, normal, float(np.quantile(along, qtl)))
+        for offset in _cut_offsets(vertices @ normal):
+            sides = _cut(vertices, faces, normal, offset)
             if min(len(side) for side in sides) >= 4:
-                total = sum(best_primitive(side, frames).cost for side in sides)
+                total = sum(best_primitive(side, frames, aligned).cost for side in sides)
                 options.append((total, sides))
     if not options:
         return [best]
     total, sides = min(options, key=lambda o: o[0])
     if total >= best.cost:
         return [best]
-    return [fit for side in sides for fit in _fit_points(side, depth + 1)]
+    return [fit for side in sides for fit in _fit_points(side, depth + 1, aligned)]
 
 
-def _fit_points(points: np.ndarray, depth: int) -> list[Fit]:
+def _cut_offsets(along: np.ndarray) -> list[float]:
+    """Where to try cuts across an axis, given the points' coordinates ``along`` it: at
+    :data:`CUT_QUANTILES`, and at every distinct coordinate inside when there are at most
+    :data:`FEW_LEVELS` (a mesh of flat faces, such as a bracket, is cut at its steps)."""
+    offsets = {float(v) for v in np.quantile(along, CUT_QUANTILES)}
+    levels = np.unique(np.round(along, 9))
+    if len(levels) <= FEW_LEVELS:
+        offsets |= {float(v) for v in levels[1:-1]}
+    return sorted(offsets)
+
+
+def _fit_points(points: np.ndarray, depth: int, aligned: bool) -> list[Fit]:
     """:func:`fit_mesh` of a piece known by its points only (its convex hull's faces)."""
     from scipy.spatial import ConvexHull, QhullError
 
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError):
-        return [best_primitive(points)]
-    return fit_mesh(points, hull.simplices, depth)
+        return [best_primitive(points, aligned=aligned)]
+    return fit_mesh(points, hull.simplices, depth, aligned)
 
 
 def mesh_file(filename: str, urdf_path: Path) -> Path | None:
@@ -270,25 +315,11 @@ def mesh_file(filename: str, urdf_path: Path) -> Path | None:
     return path if path.is_file() else None
 
 
-def load_mesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (N, 3) and faces (F, 3) of the OBJ or STL file ``path`` (its units)."""
-    import trimesh
-
-    if path.suffix.lower() not in MESH_FORMATS:
-        raise DyngraspError(
-            f"mesh {path}: format {path.suffix or '(none)'} is not read: give OBJ or STL"
-        )
-    try:
-        mesh = trimesh.load(str(path), force="mesh", process=False)
-    except Exception as e:  # trimesh raises many types for a damaged file
-        raise DyngraspError(f"mesh {path} cannot be read ({type(e).__name__}: {e})") from None
-    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), float)
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), np.int64)
-    if len(faces) == 0 or len(vertices) < 4:
-        raise DyngraspError(f"mesh {path} has no triangles: give a mesh with faces")
-    if not np.all(np.isfinite(vertices)):
-        raise DyngraspError(f"mesh {path} has vertices that are not finite numbers: fix them")
-    return vertices, faces
+def load_mesh(path: Path, what: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (N, 3) and faces (F, 3) of the OBJ or STL file ``path`` (its units, its
+    vertices as they are); ``what`` names it in errors (default its path)."""
+    mesh = read_mesh(path, what or f"mesh {path}", process=False)
+    return np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
 
 
 def _origin(el: ET.Element | None) -> np.ndarray:
@@ -375,7 +406,7 @@ def fitted_model(urdf_path: Path, box_links: tuple[str, ...] = ()) -> CollisionM
                         f"{urdf_path}: link '{lname}' collision mesh {el.get('filename')!r} "
                         "not found: put the mesh files where the URDF names them"
                     )
-                vertices, faces = load_mesh(path)
+                vertices, faces = load_mesh(path, f"link {lname!r} collision mesh {path}")
                 scale = np.array((el.get("scale") or "1 1 1").split(), float)
                 vertices = vertices * scale
                 if lname in box_links:

@@ -1,4 +1,5 @@
-"""The robots dyngrasp knows by name: ``ur5``, ``mico`` and ``panda``.
+"""The robots dyngrasp knows by name: its own ``ur5``, ``mico`` and ``panda``, then those
+the user registered (:mod:`dyngrasp.robots.user`).
 
 Panda is pybullet_data's ``franka_panda/panda.urdf`` read by :func:`robot_from_urdf`: arm
 joints ``panda_joint1..7``, gripper ``panda_finger_joint1/2`` (0 .. 0.04 m each, stroke
@@ -88,18 +89,45 @@ def panda_spec() -> RobotSpec:
 
 
 _ROBOTS = {"ur5": ur5_spec, "mico": mico_spec, "panda": panda_spec}
+#: dyngrasp's robots without conveyor parameters of their own in the paper, and the paper
+#: robot whose parameters their tasks use: the Panda's reach (0.855 m) is close to the
+#: UR5's (0.85 m), so it takes the UR5's (harder) setting.
+TASKS_AS = {"panda": "ur5"}
+
+
+def builtin_robot_names() -> list[str]:
+    """dyngrasp's own robots."""
+    return list(_ROBOTS)
 
 
 def robot_names() -> list[str]:
-    """Names accepted by :func:`get_robot`."""
-    return list(_ROBOTS)
+    """Names accepted by :func:`get_robot`: dyngrasp's own robots, then the user's."""
+    from dyngrasp.robots.user import user_robot_names
+
+    return [*_ROBOTS, *user_robot_names()]
 
 
 def get_robot(name: str) -> RobotSpec:
     """A fresh spec of robot ``name`` (its URDF generated or reused from the cache)."""
-    if name not in _ROBOTS:
-        raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
-    return _ROBOTS[name]()
+    if name in _ROBOTS:
+        return _ROBOTS[name]()
+    from dyngrasp.robots.user import user_robot, user_robot_names
+
+    if name in user_robot_names():
+        return user_robot(name)
+    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(robot_names())}")
+
+
+def tasks_robot(name: str) -> str:
+    """The robot whose conveyor parameters (speeds, distances) the tasks of robot ``name``
+    use: itself for the paper's robots, else :data:`TASKS_AS` or the user's choice."""
+    if name in _ROBOTS:
+        return TASKS_AS.get(name, name)
+    from dyngrasp.robots.user import robot_record, user_robot_names
+
+    if name in user_robot_names():
+        return robot_record(name)["tasks_as"]
+    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(robot_names())}")
 
 
 def write_urdf(name: str, out_path) -> Path:
