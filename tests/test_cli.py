@@ -350,7 +350,7 @@ def test_sweep_of_a_robot_lacking_artifacts_says_so(tmp_path, monkeypatch, capsy
     _no_sweep(monkeypatch)
     assert main(_sweep_argv(tmp_path, "--robot", robot, "--method", "reach")) == 2
     err = _one_line(capsys)
-    assert f"{robot} lacks" in err and f"dyngrasp build reachability --robot {robot}" in err
+    assert f"{robot} lacks" in err and f"dyngrasp build all --robot {robot}" in err
     assert main(["bench", "reachability", "--robot", robot]) == 2
     assert "reachability map" in _one_line(capsys)
 

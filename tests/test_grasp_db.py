@@ -139,7 +139,7 @@ def test_quick_build_round_trips_through_load(quick_db):
 
 
 def test_missing_database_names_the_build_command(tmp_path):
-    with pytest.raises(DyngraspError, match="dyngrasp build grasps --robot ur5 --object cube"):
+    with pytest.raises(DyngraspError, match="dyngrasp build all --robot ur5 --object cube"):
         load_grasp_database("ur5", "cube", tmp_path)
 
 

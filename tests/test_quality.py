@@ -153,7 +153,7 @@ def test_predict_shapes_and_table():
 
 
 def test_missing_weights_name_the_build_command(tmp_path):
-    command = "dyngrasp build motion-aware --robot ur5 --object cube"
+    command = "dyngrasp build all --robot ur5 --object cube"
     with pytest.raises(DyngraspError, match=command):
         MotionAwareModel.load("ur5", "cube", directory=tmp_path)
     bad = tmp_path / "mico" / "cube.npz"

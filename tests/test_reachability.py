@@ -237,7 +237,7 @@ def test_lookup_shapes_and_outside_the_grid(ur5_map):
 
 
 def test_missing_map_names_the_build_command(tmp_path):
-    with pytest.raises(DyngraspError, match="dyngrasp build reachability --robot ur5"):
+    with pytest.raises(DyngraspError, match="dyngrasp build all --robot ur5"):
         ReachabilityMap.load("ur5", tmp_path)
 
 

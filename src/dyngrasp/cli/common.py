@@ -279,34 +279,40 @@ def _some(what: str, absent: Sequence[str], objects: Sequence[str]) -> str:
 
 
 def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) -> list[str]:
-    """What of ``needs`` (artifact names) is not shipped for ``robot`` and ``objects``,
-    each as a phrase with the command that builds it; empty when nothing is missing."""
+    """What of ``needs`` (artifact names) neither the package ships nor the user built for
+    ``robot`` and ``objects``, each as a phrase, and last the command that builds them
+    (:func:`dyngrasp.files.build_command`); empty when nothing is missing."""
+    from dyngrasp.files import build_command
+
     needs = set(needs)
     out = []
+    lacking: list[str] = []
     if "grasps" in needs:
         from dyngrasp.grasps.database import database_path
 
         absent = [o for o in objects if not database_path(robot, o).exists()]
         if absent:
-            out.append(
-                f"{_some('grasp databases', absent, objects)} "
-                f"(`dyngrasp build grasps --robot {robot}`)"
-            )
+            out.append(_some("grasp databases", absent, objects))
+            lacking += absent
     if "reachability" in needs:
-        from dyngrasp.reachability.lookup import MAP_DIR
+        from dyngrasp.reachability.lookup import map_dir
         from dyngrasp.reachability.sdf import map_paths
 
-        if not all(p.exists() for p in map_paths(MAP_DIR, robot)):
-            out.append(f"the reachability map (`dyngrasp build reachability --robot {robot}`)")
+        if not all(p.exists() for p in map_paths(map_dir(robot), robot)):
+            out.append("the reachability map")
     if "motion-aware" in needs:
         from dyngrasp.quality.model import weights_path
 
         absent = [o for o in objects if not weights_path(robot, o).exists()]
         if absent:
-            out.append(
-                f"{_some('motion-aware models', absent, objects)} "
-                f"(`dyngrasp build motion-aware --robot {robot}`)"
-            )
+            out.append(_some("motion-aware models", absent, objects))
+            lacking += absent
+    if out:
+        names = list(dict.fromkeys(lacking))
+        which = ",".join(names) if names and len(names) < len(objects) else None
+        if which is None and len(objects) == 1:
+            which = objects[0]
+        out.append(f"build {'it' if len(out) == 1 else 'them'} with {build_command(robot, which)}")
     return out
 
 

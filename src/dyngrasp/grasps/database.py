@@ -1,6 +1,8 @@
 """Grasp databases on disk: ``<dir>/<robot>/<object>.npz`` plus ``<object>.json``.
 
-The directory is the package's ``data/grasps`` (shipped) unless one is given. The npz
+Without a directory given, a database is read from the package's ``data/grasps``
+(shipped) or else the user's artifacts (:func:`dyngrasp.files.find_artifact`), and written
+to the package's. The npz
 (compressed, no pickled objects: it loads with ``allow_pickle=False``) holds, in the object
 frame (origin at the centre of mass, z up) and the TCP convention of
 :mod:`dyngrasp.grasps.grasp_set`:
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.files import DATA_DIR, atomic_write_text
+from dyngrasp.files import DATA_DIR, atomic_write_text, build_command, find_artifact
 from dyngrasp.grasps.grasp_set import GraspSet
 
 DATABASE_VERSION = 1
@@ -39,7 +41,10 @@ def grasp_dir(directory: str | Path | None = None) -> Path:
 
 
 def database_path(robot: str, object_name: str, directory: str | Path | None = None) -> Path:
-    """``<dir>/<robot>/<object>.npz``."""
+    """``<dir>/<robot>/<object>.npz``; without ``directory`` the shipped database, else
+    the user's (:func:`dyngrasp.files.find_artifact`)."""
+    if directory is None:
+        return find_artifact("grasps", f"{robot}/{object_name}.npz")
     return grasp_dir(directory) / robot / f"{object_name}.npz"
 
 
@@ -64,8 +69,9 @@ def save_grasp_database(
     meta: dict,
     directory: str | Path | None = None,
 ) -> Path:
-    """Write the npz (atomically) and its JSON sidecar; returns the npz path."""
-    path = database_path(robot, object_name, directory)
+    """Write the npz (atomically) and its JSON sidecar into ``directory`` (default the
+    package's); returns the npz path."""
+    path = grasp_dir(directory) / robot / f"{object_name}.npz"
     path.parent.mkdir(parents=True, exist_ok=True)
     missing = [k for k in ARRAYS if k not in arrays]
     if missing:
@@ -95,7 +101,7 @@ def read_grasp_database(
     if not path.exists():
         raise DyngraspError(
             f"no grasp database for {object_name} and {robot} ({path}): build it with "
-            f"`dyngrasp build grasps --robot {robot} --object {object_name}`"
+            f"{build_command(robot, object_name)}"
         )
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -103,7 +109,7 @@ def read_grasp_database(
     except (OSError, ValueError, KeyError) as e:
         raise DyngraspError(
             f"grasp database {path} is unreadable ({e}): rebuild it with "
-            f"`dyngrasp build grasps --robot {robot} --object {object_name}`"
+            f"{build_command(robot, object_name)}"
         ) from None
     sidecar = path.with_suffix(".json")
     meta = json.loads(sidecar.read_text()) if sidecar.exists() else {}

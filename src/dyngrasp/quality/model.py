@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.files import DATA_DIR
+from dyngrasp.files import DATA_DIR, build_command, find_artifact
 from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.quality.features import N_FEATURES, motion_columns, pose_features
 
@@ -65,9 +65,11 @@ __all__ = [
 
 
 def weights_path(robot: str, object_name: str, directory: str | Path | None = None) -> Path:
-    """``<dir>/<robot>/<object>.npz`` (default dir: the package's ``data/quality``)."""
-    root = Path(directory) if directory is not None else WEIGHTS_DIR
-    return root / robot / f"{object_name}.npz"
+    """``<dir>/<robot>/<object>.npz``; without ``directory`` the package's model
+    (``data/quality``), else the user's (:func:`dyngrasp.files.find_artifact`)."""
+    if directory is None:
+        return find_artifact("quality", f"{robot}/{object_name}.npz")
+    return Path(directory) / robot / f"{object_name}.npz"
 
 
 def mlp_forward(params: dict[str, np.ndarray], x_std: np.ndarray) -> np.ndarray:
@@ -172,7 +174,7 @@ class MotionAwareModel:
         DyngraspError naming the build command when it is missing or unreadable."""
         robot = getattr(robot, "name", robot)
         path = weights_path(robot, object_name, directory)
-        fix = f"`dyngrasp build motion-aware --robot {robot} --object {object_name}`"
+        fix = build_command(robot, object_name)
         if not path.exists():
             raise DyngraspError(
                 f"no motion-aware model for {object_name} and {robot} ({path}): build it with {fix}"

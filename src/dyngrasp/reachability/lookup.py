@@ -18,11 +18,19 @@ from pathlib import Path
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.files import DATA_DIR
+from dyngrasp.files import DATA_DIR, build_command, find_artifact
 from dyngrasp.reachability.grid import POLE_EPS, ReachGrid
 from dyngrasp.reachability.sdf import load_arrays, map_paths
 
 MAP_DIR = DATA_DIR / "reachability"
+
+
+def map_dir(robot: str) -> Path:
+    """The folder of ``robot``'s map: the package's (:data:`MAP_DIR`) when it ships one,
+    else the user's artifacts (:func:`dyngrasp.files.find_artifact`)."""
+    return find_artifact("reachability", f"{robot}.npz").parent
+
+
 #: Entries of a flattened 4x4 pose read by the lookup: R12, y, R21, R02, x, R20, R22, z.
 _COLUMNS = np.array([6, 7, 9, 2, 3, 8, 10, 11], np.intp)
 _CORNERS = (2,) * 5
@@ -59,15 +67,15 @@ class ReachabilityMap:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(cls, robot, directory: Path | str | None = None) -> ReachabilityMap:
-        """The map of ``robot`` (a name or a RobotSpec) from ``directory`` (default the
-        package's shipped maps). Loaded maps are kept per process (keyed by the file and
-        its modification time): treat them as read-only."""
+        """The map of ``robot`` (a name or a RobotSpec) from ``directory`` (default
+        :func:`map_dir`). Loaded maps are kept per process (keyed by the file and its
+        modification time): treat them as read-only."""
         name = _robot_name(robot)
-        npz, js = map_paths(Path(directory) if directory is not None else MAP_DIR, name)
+        npz, js = map_paths(Path(directory) if directory is not None else map_dir(name), name)
         if not npz.exists() or not js.exists():
             raise DyngraspError(
                 f"no reachability map for robot {name!r} in {npz.parent}: build it with "
-                f"`dyngrasp build reachability --robot {name}`"
+                f"{build_command(name)}"
             )
         key = (str(npz.resolve()), npz.stat().st_mtime_ns, js.stat().st_mtime_ns)
         cached = _LOADED.get(key)
