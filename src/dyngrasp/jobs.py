@@ -15,6 +15,9 @@ boolean or string arrays only.
 
 Worker processes are started with ``spawn``: a fresh interpreter each, which inherits no
 PyBullet client, thread or open file of the parent.
+
+Progress goes to a tqdm bar per run (``progress=True``) or to a :class:`ProgressView`
+(``dyngrasp build all``'s one view over all its steps); :func:`progress_bar` makes either.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -38,6 +41,35 @@ from dyngrasp.files import cache_dir
 Arrays = dict[str, np.ndarray]
 #: ``compute(state, args) -> Arrays``; a module-level function (pickled to the workers).
 Compute = Callable[[Any, Any], Arrays]
+
+
+class Bar(Protocol):
+    """What a job reports to: tqdm's ``update(n)`` and ``close()``."""
+
+    def update(self, n: int = 1) -> Any: ...
+
+    def close(self) -> None: ...
+
+
+class ProgressView(Protocol):
+    """A place every bar of several jobs reports to (instead of a tqdm bar each)."""
+
+    def bar(self, desc: str, total: int, initial: int, unit: str) -> Bar:
+        """A bar of ``total`` ``unit``s named ``desc``, ``initial`` of them done already."""
+        ...
+
+
+def progress_bar(
+    progress: bool | ProgressView, desc: str, total: int, initial: int = 0, unit: str = "it"
+) -> Bar | None:
+    """A bar for ``progress``: None when False, a tqdm bar when True, else the view's."""
+    if progress is False or progress is None:
+        return None
+    if progress is True:
+        from tqdm import tqdm
+
+        return tqdm(total=total, initial=initial, desc=desc, unit=unit)
+    return progress.bar(desc, total, initial, unit)
 
 
 def params_key(params: Mapping[str, Any], length: int = 12, algorithm: str = "sha256") -> str:
@@ -144,15 +176,16 @@ class Runner:
         directory: Path | str | None = None,
         *,
         load: Callable[[Path, Chunk], Arrays | None] = load_chunk,
-        progress: bool = False,
+        progress: bool | ProgressView = False,
         desc: str = "",
         unit: str = "chunk",
         on_done: Callable[[Chunk, Arrays], None] | None = None,
     ) -> RunResult:
         """The arrays of every chunk: loaded with ``load(directory, chunk)`` when that
         returns them, else computed (and saved to ``directory`` when given). With
-        ``progress`` a tqdm bar counts the chunks' sizes; ``on_done(chunk, arrays)`` is
-        called in this process after each computed chunk is saved."""
+        ``progress`` a bar (:func:`progress_bar`) counts the chunks' sizes;
+        ``on_done(chunk, arrays)`` is called in this process after each computed chunk is
+        saved."""
         names = [c.name for c in chunks]
         if len(set(names)) != len(names):
             raise ValueError("chunk names must be unique")
@@ -163,12 +196,10 @@ class Runner:
             results = [load(directory, c) for c in chunks]
         todo = [i for i, r in enumerate(results) if r is None]
         bar = None
-        if progress and chunks:
-            from tqdm import tqdm
-
+        if chunks:
             total = sum(c.size for c in chunks)
             initial = total - sum(chunks[i].size for i in todo)
-            bar = tqdm(total=total, initial=initial, desc=desc, unit=unit)
+            bar = progress_bar(progress, desc, total, initial, unit)
         computed = []
         try:
             for i, out in self._compute(compute, [(i, chunks[i].args) for i in todo]):
@@ -235,12 +266,15 @@ class Runner:
 
 __all__ = [
     "Arrays",
+    "Bar",
     "Chunk",
+    "ProgressView",
     "RunResult",
     "Runner",
     "job_dir",
     "load_chunk",
     "load_npz",
     "params_key",
+    "progress_bar",
     "save_npz",
 ]

@@ -1,4 +1,7 @@
-"""``dyngrasp build grasps|reachability|motion-aware|predictor``: build a shipped artifact
+"""``dyngrasp build all``: every artifact a robot needs for its objects, in dependency
+order, resumable (:mod:`dyngrasp.build_all`; into the user's artifacts).
+
+``dyngrasp build grasps|reachability|motion-aware|predictor``: build one shipped artifact
 (written inside the package; ``--quick``: a small build into a temporary directory, for
 tests). Each prints its build statistics as JSON.
 
@@ -15,9 +18,19 @@ from dyngrasp.cli.common import (
     objects_arg,
     positive_int,
     print_result,
+    robot_arg,
     robots_arg,
     robots_with_artifacts,
 )
+
+
+def cmd_all(a) -> None:
+    """Every artifact of ``--robot`` for ``--object`` (:func:`dyngrasp.build_all.build_all`)."""
+    from dyngrasp.build_all import build_all
+
+    robot = robot_arg(a.robot)
+    objects = objects_arg(a.object)
+    print_result(build_all(robot, objects, a.quick, a.ship, a.workers), True)
 
 
 def cmd_grasps(a) -> None:
@@ -87,6 +100,28 @@ def register(sub, robots: str) -> None:
 
     def workers_flag(p) -> None:
         p.add_argument("--workers", type=positive_int, default=1, help="processes; default 1")
+
+    p = bs.add_parser(
+        "all",
+        help="every artifact a robot needs, in dependency order (resumable)",
+        description="Build the grasp databases, the reachability map and the motion-aware "
+        "models of --robot for --object, in dependency order, into the user data directory; "
+        "an artifact already there (or shipped) at the level asked is kept, and an "
+        "interrupted build resumes. One progress line on stderr estimates the time left.",
+    )
+    p.set_defaults(fn=cmd_all)
+    p.add_argument("--robot", required=True, help=f"one robot ({robots})")
+    object_flag(p)
+    p.add_argument(
+        "--quick", action="store_true", help="a usable first version in minutes (small builds)"
+    )
+    p.add_argument(
+        "--ship",
+        action="store_true",
+        help="write the full builds of dyngrasp's own robots and objects into the package",
+    )
+    workers_flag(p)
+    add_json(p, always=True)
 
     p = artifact("grasps", cmd_grasps, "grasp databases")
     robot_flag(p)

@@ -1,6 +1,6 @@
 """Build a grasp database: sample candidates, screen, evaluate in stages, keep, validate.
 
-The plan (:data:`FULL_PLAN`; :data:`QUICK_PLAN` for tests):
+The plan (:data:`FULL_PLAN`; :data:`QUICK_PLAN` for a first version and for tests):
 
 1. ``candidates`` antipodal, collision-free candidates (:mod:`dyngrasp.grasps.sampling`).
 2. Geometric screen of every candidate (:func:`dyngrasp.grasps.evaluate.geometric_score`):
@@ -22,7 +22,8 @@ The plan (:data:`FULL_PLAN`; :data:`QUICK_PLAN` for tests):
    noise stream; the result goes into the JSON sidecar.
 
 Resumable: the checkpoint directory is ``cache_dir('grasps')/<robot>_<object>_<key>``,
-the key hashing the candidate count, the seed and the database version. It holds the
+the key hashing the candidate count, the seed, the database version and the robot's and
+object's models (:func:`_models`). It holds the
 candidates (``candidates.npz``) and the trials, in chunks of ``evaluate.CHUNK_TRIALS``
 named by a hash of their (grasp, trial) pairs (:func:`~.evaluate.trial_chunks`), each
 saved by :class:`dyngrasp.jobs.Runner` as it finishes. A stage's grasps and trials follow
@@ -41,6 +42,7 @@ time with several workers).
 
 from __future__ import annotations
 
+import hashlib
 import tempfile
 import time
 from dataclasses import asdict, dataclass
@@ -68,7 +70,7 @@ from dyngrasp.grasps.evaluate import (
 )
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.sampling import Candidates, sample_candidates
-from dyngrasp.jobs import Runner, load_npz, params_key, save_npz
+from dyngrasp.jobs import ProgressView, Runner, load_npz, params_key, save_npz
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import ObjectModel, object_model
 from dyngrasp.robots import RobotSpec, get_robot
@@ -89,10 +91,13 @@ class BuildPlan:
     validation_trials: int
     seed: int = 0
 
-    def candidate_key(self) -> str:
-        """A hash of what fixes the candidates and the trial noise: plans sharing it share
-        a checkpoint directory, and with it the candidates and the trial chunks."""
-        return params_key({"candidates": self.candidates, "seed": self.seed, "v": DATABASE_VERSION})
+    def candidate_key(self, models: str = "") -> str:
+        """A hash of what fixes the candidates and the trial noise (with ``models``, the
+        digest of the hand's and the object's models): plans sharing it share a
+        checkpoint directory, and with it the candidates and the trial chunks."""
+        return params_key(
+            {"candidates": self.candidates, "seed": self.seed, "v": DATABASE_VERSION, "m": models}
+        )
 
 
 FULL_PLAN = BuildPlan(
@@ -102,7 +107,22 @@ FULL_PLAN = BuildPlan(
     keep=100,
     validation_trials=20,
 )
-QUICK_PLAN = BuildPlan(candidates=40, pool=8, stages=((8, 1), (4, 2)), keep=3, validation_trials=1)
+#: A usable first version in seconds (``dyngrasp build all --quick``, and the tests): ten
+#: grasps from around the object, each with two trials.
+QUICK_PLAN = BuildPlan(
+    candidates=200, pool=24, stages=((24, 1), (12, 2)), keep=10, validation_trials=1
+)
+
+
+def _models(spec: RobotSpec, model: ObjectModel) -> str:
+    """A digest of the robot's URDF and the object's model (its URDF and, for a user's
+    object, its mesh): a robot or object registered again under the same name, with
+    other geometry, gets new checkpoints."""
+    h = hashlib.sha256(Path(spec.urdf_path).read_bytes())
+    h.update(Path(model.urdf_path).read_bytes())
+    if model.spec.mesh is not None:
+        h.update(Path(model.spec.mesh).read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _approach_bins() -> np.ndarray:
@@ -145,7 +165,7 @@ def _candidates(
     model: ObjectModel,
     plan: BuildPlan,
     folder: Path,
-    progress: bool,
+    progress: bool | ProgressView,
 ) -> tuple[Candidates, float]:
     """The plan's candidates and the seconds (s) their sampling took: loaded from
     ``folder/candidates.npz``, else sampled and saved there."""
@@ -170,7 +190,7 @@ def build_grasps(
     object: str,
     quick: bool = False,
     workers: int = 1,
-    progress: bool = True,
+    progress: bool | ProgressView = True,
     directory: str | Path | None = None,
     plan: BuildPlan | None = None,
 ) -> dict:
@@ -190,7 +210,7 @@ def build_grasps(
     spec = get_robot(robot) if isinstance(robot, str) else robot
     plan = plan or (QUICK_PLAN if quick else FULL_PLAN)
     model = object_model(object, "mesh")
-    folder = cache_dir("grasps", f"{spec.name}_{object}_{plan.candidate_key()}")
+    folder = cache_dir("grasps", f"{spec.name}_{object}_{plan.candidate_key(_models(spec, model))}")
     cand, sampling_s = _candidates(spec, object, model, plan, folder, progress)
     score = geometric_score(cand)
     pool = diverse_pool(cand, plan.pool, score)

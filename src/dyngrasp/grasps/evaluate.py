@@ -32,7 +32,7 @@ import numpy as np
 
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.sampling import FRICTION_CONE_RAD, Candidates
-from dyngrasp.jobs import Arrays, Chunk, Runner
+from dyngrasp.jobs import Arrays, Chunk, ProgressView, Runner
 from dyngrasp.robots import RobotSpec, get_robot
 
 NOISE_XY_M = 0.01
@@ -153,7 +153,7 @@ def validate(
     trials: int = 20,
     seed: int = 0,
     workers: int = 1,
-    progress: bool = False,
+    progress: bool | ProgressView = False,
 ) -> dict:
     """Fresh noisy trials of ``grasps`` (N, 4, 4, object frame), ``trials`` each, drawn from
     the validation noise stream, in a new hand per process (``workers`` processes; 1: in

@@ -39,6 +39,7 @@ import numpy as np
 
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.grasp_set import backoff, frame_from_axes
+from dyngrasp.jobs import ProgressView, progress_bar
 from dyngrasp.objects.models import ObjectModel, canonical_mesh
 from dyngrasp.robots import RobotSpec
 
@@ -89,11 +90,11 @@ class Candidates:
 
 
 def object_mesh(model: ObjectModel):
-    """The object's surface (trimesh) in the object frame: the canonical YCB mesh, or the
-    union of the primitive parts' surfaces for an object without a mesh."""
+    """The object's surface (trimesh) in the object frame: the canonical mesh (YCB's or
+    the user's), or the union of the primitive parts' surfaces for an object without one."""
     import trimesh
 
-    if model.spec.ycb is not None and model.kind == "mesh":
+    if model.spec.has_mesh and model.kind == "mesh":
         return canonical_mesh(model.spec)
     parts = []
     for part in model.spec.parts:
@@ -179,7 +180,7 @@ def sample_candidates(
     count: int = 5000,
     seed: int = 0,
     hand: FloatingGripper | None = None,
-    progress: bool = False,
+    progress: bool | ProgressView = False,
 ) -> Candidates:
     """Up to ``count`` collision-free antipodal grasps of ``model`` for ``robot``'s gripper
     (fewer only when ``MAX_ROUNDS`` rounds of sampling do not find them)."""
@@ -192,11 +193,7 @@ def sample_candidates(
     pad_length = robot.finger_depth_m
     fields: dict[str, list] = {k: [] for k in Candidates.__dataclass_fields__}
     total = 0
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=count, desc=f"sample {robot.name}/{model.spec.name}", unit="grasp")
+    bar = progress_bar(progress, f"sample {robot.name}/{model.spec.name}", count, unit="grasp")
     try:
         for _ in range(MAX_ROUNDS):
             if total >= count:

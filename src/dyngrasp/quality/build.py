@@ -28,6 +28,7 @@ import numpy as np
 
 from dyngrasp import __version__
 from dyngrasp.files import atomic_write_text
+from dyngrasp.jobs import ProgressView
 from dyngrasp.quality.bench import facing_stats
 from dyngrasp.quality.collect import OUTCOMES, CollectConfig, collect, database_digest
 from dyngrasp.quality.features import FEATURE_NAMES, motion_features
@@ -77,12 +78,15 @@ def build_motion_aware(
     workers: int = 1,
     n_attempts: int | None = None,
     out_dir: str | Path | None = None,
-    progress: bool = True,
+    progress: bool | ProgressView = True,
     log=None,
+    cache_attempts: bool = False,
 ) -> dict:
     """Build (or resume) and write the motion-aware model of ``object`` ('all' for every
     object) for ``robot`` (a name or RobotSpec); returns a JSON-ready summary. ``workers``
-    processes run the attempts (1: in this process)."""
+    processes run the attempts (1: in this process). The attempts are checkpointed in the
+    cache (:func:`~dyngrasp.quality.collect.collection_dir`), a quick build's inside
+    ``out_dir`` unless ``cache_attempts``."""
     from dyngrasp.objects.registry import object_names
 
     if object == "all":
@@ -90,7 +94,9 @@ def build_motion_aware(
             out_dir = tempfile.mkdtemp(prefix="dyngrasp-quality-")
         return {
             "objects": [
-                build_motion_aware(robot, o, quick, workers, n_attempts, out_dir, progress, log)
+                build_motion_aware(
+                    robot, o, quick, workers, n_attempts, out_dir, progress, log, cache_attempts
+                )
                 for o in object_names()
             ]
         }
@@ -116,7 +122,9 @@ def build_motion_aware(
         workers=workers,
         progress=progress,
         log=log,
-        folder=out_dir / "attempts" / f"{spec.name}_{object}" if quick else None,
+        folder=out_dir / "attempts" / f"{spec.name}_{object}"
+        if quick and not cache_attempts
+        else None,
     )
     collect_wall = time.perf_counter() - started
     x, y = dataset_arrays(grasps, data)

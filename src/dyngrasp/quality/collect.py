@@ -79,7 +79,7 @@ from dyngrasp.files import cache_dir
 from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.grasp_set import GraspSet
-from dyngrasp.jobs import Arrays, Chunk, Runner, load_npz, params_key
+from dyngrasp.jobs import Arrays, Chunk, ProgressView, Runner, load_npz, params_key
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.physical import PAD_FRICTION, PAD_MASS_KG, PAD_MAX_FORCE_N, PAD_SIZE_M
 from dyngrasp.robots import RobotSpec, get_robot
@@ -434,7 +434,7 @@ def collect(
     grasps: GraspSet,
     cfg: CollectConfig,
     workers: int = 1,
-    progress: bool = True,
+    progress: bool | ProgressView = True,
     log: Callable[[str], None] | None = None,
     folder: str | Path | None = None,
 ) -> dict[str, np.ndarray]:

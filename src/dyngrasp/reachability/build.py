@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dyngrasp.jobs import Arrays, Chunk, Runner, job_dir
+from dyngrasp.jobs import Arrays, Chunk, ProgressView, Runner, job_dir
 from dyngrasp.reachability.grid import ReachGrid, default_grid, ray_poses
 from dyngrasp.reachability.label import IKSettings, Labeller
 from dyngrasp.reachability.lookup import MAP_DIR
@@ -89,7 +89,7 @@ def _label_job(labeller: Labeller, args: tuple) -> Arrays:
 def build_reachability(
     robot,
     quick: bool = False,
-    progress: bool = True,
+    progress: bool | ProgressView = True,
     out_dir: Path | str | None = None,
     workers: int = 1,
     seed: int = 0,
