@@ -56,7 +56,11 @@ def test_the_commands():
     assert set(COMMANDS) == {
         ("robot", "urdf"),
         ("robot", "info"),
+        ("robot", "add"),
+        ("robot", "remove"),
         ("objects",),
+        ("object", "add"),
+        ("object", "remove"),
         ("tasks",),
         ("run",),
         ("demo",),
@@ -66,6 +70,7 @@ def test_the_commands():
         ("bench", "reachability"),
         ("bench", "motion-aware"),
         ("report",),
+        ("build", "all"),
         ("build", "grasps"),
         ("build", "reachability"),
         ("build", "motion-aware"),
@@ -449,7 +454,25 @@ def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
     return {
         ("robot", "urdf"): ["robot", "urdf", "--robot", "mico", "--out", f"{t}/m.urdf"],
         ("robot", "info"): ["robot", "info", "--robot", "ur5"],
+        ("robot", "add"): [
+            "robot",
+            "add",
+            "arm",
+            "--urdf",
+            f"{t}/m.urdf",  # written by robot urdf, before
+            "--arm-joints",
+            *(f"m1n6s200_joint_{i}" for i in range(1, 7)),
+            "--gripper-joints",
+            "left_finger_joint,right_finger_joint",
+            "--tcp-link",
+            "tcp",
+            "--home",
+            *"4.80469 2.92482 1.002 4.20319 1.4458 1.3233".split(),
+        ],
+        ("robot", "remove"): ["robot", "remove", "arm"],
         ("objects",): ["objects"],
+        ("object", "add"): ["object", "add", "thing", "--mesh", f"{t}/bracket.obj"],
+        ("object", "remove"): ["object", "remove", "thing"],
         ("tasks",): [
             "tasks",
             "--robot",
@@ -471,6 +494,7 @@ def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
         ("bench", "reachability"): ["bench", "reachability", "--robot", "mico"],
         ("bench", "motion-aware"): ["bench", "motion-aware", "--robot", "ur5"],
         ("report",): ["report", "--db", f"{t}/r.sqlite", "--out", f"{t}/rep"],
+        ("build", "all"): ["build", "all", "--robot", "ur5", "--object", "cube"],  # all shipped
         ("build", "grasps"): ["build", "grasps", "--robot", "ur5", "--object", "cube"],
         ("build", "reachability"): ["build", "reachability", "--robot", "ur5"],
         ("build", "motion-aware"): ["build", "motion-aware", "--robot", "ur5", "--object", "cube"],
@@ -481,7 +505,11 @@ def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
 
 
 def test_json_on_every_command_is_json(tmp_path, monkeypatch, capsys):
+    from test_user_objects import write_bracket
+
     _fake_work(monkeypatch)
+    monkeypatch.setenv("DYNGRASP_DATA", str(tmp_path / "data"))
+    write_bracket(tmp_path / "bracket.obj")
     argvs = _json_argv(tmp_path)
     assert set(argvs) == set(COMMANDS)
     for path, argv in argvs.items():

@@ -129,7 +129,7 @@ def test_quick_build_round_trips_through_load(quick_db):
     meta = json.loads(path.with_suffix(".json").read_text())
     assert (meta["robot"], meta["object"], meta["version"]) == ("ur5", "cube", 1)
     assert meta["plan"]["candidates"] == QUICK_PLAN.candidates
-    assert meta["plan"]["stages"] == [[8, 1], [4, 2]]
+    assert meta["plan"]["stages"] == [list(s) for s in QUICK_PLAN.stages]
     assert meta["stats"]["trials_total"] == stats["trials_total"]
     # The paper's noise: +-1 cm in x and y, +-20 degrees of yaw; 240 Hz physics.
     assert meta["noise"] == pytest.approx({"xy_m": 0.01, "yaw_rad": np.deg2rad(20.0)})

@@ -235,6 +235,31 @@ CASES: list[tuple[str, list[str], str]] = [
     ("run_unknown_predictor", ["run", "--predictor", "magic"], "--predictor"),
     ("bench_unknown_predictor", [*SWEEP, "--predictor", "magic", "--db", "@out/r"], "magic"),
     ("run_unknown_robot", ["run", "--robot", "r2d2"], "unknown robot 'r2d2'"),
+    ("build_all_unknown_robot", ["build", "all", "--robot", "r2d2"], "unknown robot 'r2d2'"),
+    (
+        "build_all_ship_quick",
+        ["build", "all", "--robot", "ur5", "--quick", "--ship"],
+        "--ship writes full builds only",
+    ),
+    (
+        "robot_add_not_a_urdf",
+        [
+            *["robot", "add", "arm", "--urdf", "{file.txt}", "--arm-joints", "a"],
+            *["--gripper-joints", "b", "c", "--tcp-link", "t"],
+        ],
+        "not valid XML",
+    ),
+    (
+        "robot_add_no_urdf",
+        [
+            *["robot", "add", "arm", "--urdf", "{dir}", "--arm-joints", "a"],
+            *["--gripper-joints", "b", "c", "--tcp-link", "t"],
+        ],
+        "not a file",
+    ),
+    ("object_add_text", ["object", "add", "thing", "--mesh", "{file.txt}"], "format .txt"),
+    ("object_add_bad_name", ["object", "add", "Thing!", "--mesh", "{file.txt}"], "not allowed"),
+    ("robot_remove_unknown", ["robot", "remove", "nobody"], "no robot 'nobody' of yours"),
     ("run_panda", ["run", "--robot", "panda", "--method", "rm"], "build all --robot panda"),
     (
         "bench_panda",

@@ -110,6 +110,11 @@ def test_a_registered_robot_is_a_robot_every_command_takes(data, ur5_urdf, tmp_p
     assert main(["run", "--robot", "arm", "--object", "cube", "--method", "rm"]) == 2
     err = _one_line(capsys)
     assert "arm lacks" in err and "`dyngrasp build all --robot arm --object cube`" in err
+    bench = ["bench", "--robot", "arm", "--method", "rm", "--object", "cube", "--trials", "1"]
+    assert main([*bench, "--db", str(tmp_path / "r.sqlite")]) == 2
+    err = _one_line(capsys)
+    assert "arm lacks" in err and "`dyngrasp build all --robot arm --object cube`" in err
+    assert not (tmp_path / "r.sqlite").exists()
     assert main(["robot", "remove", "arm"]) == 0
     assert "arm" not in robot_names() and not (robots_dir() / "arm").exists()
 
