@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from dyngrasp.cli import main
+from dyngrasp.geometry import matrix_to_rpy, rpy_to_matrix
 from dyngrasp.motions import get_scenario
 from dyngrasp.robots import get_robot, robot_names, write_urdf
 from dyngrasp.robots.registry import panda_urdf_path
@@ -286,6 +287,24 @@ def test_a_malformed_urdf_gets_one_line_and_nothing_is_written(
     assert err.startswith("dyngrasp: error: ") and expected in err, err
     assert _snapshot(urdf.parent) == inputs
     assert not data.exists() or not any(data.rglob("*.json"))
+
+
+@pytest.mark.parametrize(
+    "rpy", ["0 0 1.5707963267949", "3.14159265358979 0 0", "1.5707963267949 0 0.4"]
+)
+def test_the_rpy_an_axis_error_gives_turns_the_tcp_right(rpy, data, ur5_urdf, tmp_path, capsys):
+    """Turning the TCP frame as the error says makes the URDF pass."""
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(_joint(ur5_urdf.read_text(), "tcp_joint", 'rpy="0 0 0"', f'rpy="{rpy}"'))
+    argv = ["robot", "add", "arm", "--urdf", str(urdf), *UR5_CHOICES]
+    assert main(argv) == 2
+    fix = re.search(r'rpy="([^"]+)"', _one_line(capsys)).group(1)
+    turned = rpy_to_matrix(np.array(rpy.split(), float)) @ rpy_to_matrix(
+        np.array(fix.split(), float)
+    )
+    new = " ".join(f"{v:.12g}" for v in matrix_to_rpy(turned))
+    urdf.write_text(_joint(ur5_urdf.read_text(), "tcp_joint", 'rpy="0 0 0"', f'rpy="{new}"'))
+    assert main(argv) == 0
 
 
 def test_a_name_is_registered_once(data, ur5_urdf, capsys):

@@ -3,12 +3,13 @@ bad input gets one line on stderr naming the problem and the fix, and exit code 
 
 One module per command family:
 
-* :mod:`~dyngrasp.cli.catalog`: ``robot urdf``, ``robot info``, ``objects``;
+* :mod:`~dyngrasp.cli.catalog`: ``robot urdf|info|add|remove``, ``objects``,
+  ``object add|remove``;
 * :mod:`~dyngrasp.cli.tasks`: ``tasks``;
 * :mod:`~dyngrasp.cli.trial`: ``run``, ``demo``;
 * :mod:`~dyngrasp.cli.sweep`: ``bench`` (a sweep of trials), ``report``;
 * :mod:`~dyngrasp.cli.parts`: ``bench planning|prediction|reachability|motion-aware``;
-* :mod:`~dyngrasp.cli.build`: ``build grasps|reachability|motion-aware|predictor``;
+* :mod:`~dyngrasp.cli.build`: ``build all|grasps|reachability|motion-aware|predictor``;
 * :mod:`~dyngrasp.cli.show`: ``grasps show``, ``reachability plot``;
 
 and :mod:`~dyngrasp.cli.common`, what they share. Trial-option flags come from

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dyngrasp.cli.common import (
     add_json,
     check_readable,
@@ -31,7 +33,7 @@ def _numbers(flag: str, values: list[str] | None) -> tuple[float, ...] | None:
             v = float(text)
         except ValueError:
             raise DyngraspError(f"{flag}: {text[:40]!r} is not a number") from None
-        if v != v or v in (float("inf"), float("-inf")):
+        if not math.isfinite(v):
             raise DyngraspError(f"{flag}: {text[:40]!r} is not a finite number")
         out.append(v)
     return tuple(out)

@@ -331,7 +331,7 @@ def check_robot(
             f"the TCP {tcp_link!r} is {100 * off:.1f} cm off the fingers' centre line "
             f"(x, y = {mounts[0]:.3f}, {mounts[1]:.3f} m): put its origin between the fingers"
         )
-    return CheckedRobot(base, palm, finger_links)  # type: ignore[arg-type]
+    return CheckedRobot(base, palm, (finger_links[0], finger_links[1]))
 
 
 def _v(v: np.ndarray) -> str:
