@@ -335,7 +335,8 @@ def check_robot(
 
 
 def _v(v: np.ndarray) -> str:
-    return ", ".join(f"{x:.2f}" for x in np.asarray(v) + 0.0)
+    """A vector as text, two decimals (no "-0.00")."""
+    return ", ".join(f"{x:.2f}" for x in np.round(np.asarray(v, float), 2) + 0.0)
 
 
 def _fix(closing: np.ndarray, approach: np.ndarray) -> str:
