@@ -148,6 +148,11 @@ def cmd_object_remove(a) -> None:
 
 
 def _robot_add_parser(rs) -> None:
+    from dyngrasp.robots.from_urdf import (
+        DEFAULT_ACCELERATION_TIME_S,
+        DEFAULT_FINGER_DEPTH_M,
+        DEFAULT_GRIPPER_FORCE_N,
+    )
     from dyngrasp.robots.user import DEFAULT_BACKOFF_M, PAPER_ROBOTS
 
     ad = rs.add_parser(
@@ -178,15 +183,18 @@ def _robot_add_parser(rs) -> None:
     ad.add_argument(
         "--max-acceleration",
         nargs="+",
-        help="joint acceleration limits, rad/s^2 (default: velocity limit / 0.5 s)",
+        help="joint acceleration limits, rad/s^2 "
+        f"(default: velocity limit / {DEFAULT_ACCELERATION_TIME_S:g} s)",
     )
     ad.add_argument(
-        "--gripper-force-n", type=positive_float, help="each finger's squeeze force, N (default 50)"
+        "--gripper-force-n",
+        type=positive_float,
+        help=f"each finger's squeeze force, N (default {DEFAULT_GRIPPER_FORCE_N:g})",
     )
     ad.add_argument(
         "--finger-depth-m",
         type=nonnegative_float,
-        help="pad length along the approach axis, m (default 0.02)",
+        help=f"pad length along the approach axis, m (default {DEFAULT_FINGER_DEPTH_M:g})",
     )
     ad.add_argument(
         "--tasks-as",

@@ -23,6 +23,12 @@ DEFAULT_FINGER_SPEED = 0.1
 DEFAULT_EFFORT = 100.0
 """Effort limit (N m or N) of a joint whose URDF gives none."""
 
+DEFAULT_GRIPPER_FORCE_N = 50.0
+"""Squeeze force (N) of each finger when the caller gives none."""
+
+DEFAULT_FINGER_DEPTH_M = 0.02
+"""Pad length (m) along the approach axis when the caller gives none."""
+
 
 def _root_link(urdf_path: Path) -> str:
     joints = parse_joints(urdf_path).values()
@@ -41,8 +47,8 @@ def robot_from_urdf(
     backoff_m: float,
     home=None,
     stroke_m: float | None = None,
-    finger_depth_m: float = 0.02,
-    gripper_force_n: float = 50.0,
+    finger_depth_m: float = DEFAULT_FINGER_DEPTH_M,
+    gripper_force_n: float = DEFAULT_GRIPPER_FORCE_N,
     finger_speed_mps: float | None = None,
     max_acceleration=None,
     gripper_open=None,
