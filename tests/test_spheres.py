@@ -66,18 +66,12 @@ def _cluttered(spec, **kw):
     return scene
 
 
-#: The fraction of free configurations the filter proves free, at least. The Panda's
-#: fitted link covers (``robots.collision_model``) stand closer to each other than the
-#: spheres' growth (up to 7 mm) across its compact elbow and wrist (links 3 and 5, link 5
-#: and the hand), so a third of its free configurations go to the exact check.
-PROVEN_FREE = {"ur5": 0.8, "mico": 0.8, "panda": 0.25}
-#: The fraction of configurations on which the filtered and the unfiltered scene may
-#: differ, at most. PyBullet's contact manifolds of links made of several primitives (the
-#: Panda's fitted covers) can keep a point from an earlier configuration that
-#: ``getClosestPoints`` finds gone, so the exact check's verdict on one configuration can
-#: depend on which configurations it checked before, and the two scenes check different
-#: ones (1 of the 3000 Panda configurations here; none of the UR5's or the Mico's).
-HISTORY_DIFFERENCES = {"ur5": 0.0, "mico": 0.0, "panda": 0.001}
+#: The fraction of free configurations the filter proves free, at least. None for the
+#: Panda: the spheres covering its fitted link 6 (``robots.collision_model``) stand out
+#: of the cylinders' flat ends by up to their radius (5 cm) and reach the hand's, 2-3 cm
+#: away in every configuration, so every free Panda configuration goes to the exact check
+#: (its collisions are still mostly proven).
+PROVEN_FREE = {"ur5": 0.8, "mico": 0.8, "panda": None}
 
 
 @pytest.mark.parametrize("robot", list(PROVEN_FREE))
@@ -95,9 +89,10 @@ def test_sphere_verdicts_agree_with_the_exact_check(robot, ignore_target):
         free = exact.free(q, ignore_target)
         assert not np.any((st > 0) & ~free)
         assert not np.any((st < 0) & free)
-        assert np.mean(st[free] > 0) > PROVEN_FREE[robot]
+        if PROVEN_FREE[robot] is not None:
+            assert np.mean(st[free] > 0) > PROVEN_FREE[robot]
         assert np.mean(st[~free] < 0) > 0.5
-        assert np.mean(fast.free(q, ignore_target) != free) <= HISTORY_DIFFERENCES[robot]
+        np.testing.assert_array_equal(fast.free(q, ignore_target), free)
     finally:
         fast.close()
         exact.close()
