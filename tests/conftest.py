@@ -1,4 +1,6 @@
-"""Fixtures shared by several test modules."""
+"""Fixtures shared by several test modules. Every test runs with its own user data
+directory (``DYNGRASP_DATA``), so no test reads or writes the registrations and artifacts
+of the user running it."""
 
 from __future__ import annotations
 
@@ -6,6 +8,14 @@ import pytest
 
 from dyngrasp.motions import sample_task
 from dyngrasp.options import TrialOptions
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _user_data_directory(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("DYNGRASP_DATA", str(tmp_path_factory.mktemp("user-data")))
+    yield
+    mp.undo()
 
 
 @pytest.fixture(scope="session")

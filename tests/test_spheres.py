@@ -66,11 +66,19 @@ def _cluttered(spec, **kw):
     return scene
 
 
-@pytest.mark.parametrize("robot", ["ur5", "mico"])
+#: The fraction of free configurations the filter proves free, at least. None for the
+#: Panda: the spheres covering its fitted link 6 (``robots.collision_model``) stand out
+#: of the cylinders' flat ends by up to their radius (5 cm) and reach the hand's, 2-3 cm
+#: away in every configuration, so every free Panda configuration goes to the exact check
+#: (its collisions are still mostly proven).
+PROVEN_FREE = {"ur5": 0.8, "mico": 0.8, "panda": None}
+
+
+@pytest.mark.parametrize("robot", list(PROVEN_FREE))
 @pytest.mark.parametrize("ignore_target", [False, True])
 def test_sphere_verdicts_agree_with_the_exact_check(robot, ignore_target):
     """Proven free is free and proven in collision is in collision, exactly; and the
-    filter decides most configurations, free and colliding alike."""
+    filter decides many configurations, free and colliding alike."""
     spec = get_robot(robot)
     rng = np.random.default_rng(2)
     n = 3000
@@ -81,7 +89,8 @@ def test_sphere_verdicts_agree_with_the_exact_check(robot, ignore_target):
         free = exact.free(q, ignore_target)
         assert not np.any((st > 0) & ~free)
         assert not np.any((st < 0) & free)
-        assert np.mean(st[free] > 0) > 0.8
+        if PROVEN_FREE[robot] is not None:
+            assert np.mean(st[free] > 0) > PROVEN_FREE[robot]
         assert np.mean(st[~free] < 0) > 0.5
         np.testing.assert_array_equal(fast.free(q, ignore_target), free)
     finally:

@@ -1,10 +1,14 @@
-"""The robots dyngrasp knows by name: ``ur5``, ``mico`` and ``panda``.
+"""The robots dyngrasp knows by name: its own ``ur5``, ``mico`` and ``panda``, then those
+the user registered (:mod:`dyngrasp.robots.user`).
 
 Panda is pybullet_data's ``franka_panda/panda.urdf`` read by :func:`robot_from_urdf`: arm
 joints ``panda_joint1..7``, gripper ``panda_finger_joint1/2`` (0 .. 0.04 m each, stroke
 0.08 m), TCP ``panda_grasptarget`` (0.105 m past ``panda_hand`` along its z, between the
 fingertips; z approach, y closing, as our TCP convention wants; a URDF without that link
-gets it added at the same offset in a cached copy). Franka's published
+gets it added at the same offset in a cached copy). Its collision meshes are nothing the
+planner can use (it covers boxes and cylinders), so the Panda dyngrasp simulates has each
+replaced by fitted cylinders and boxes, each finger's by one box in its own frame
+(:mod:`dyngrasp.robots.collision_model`; a cached copy). Franka's published
 acceleration limits 15, 7.5, 10, 12.5, 15, 20, 20 rad/s^2; gripper force 70 N (the Franka
 Hand's continuous force); pads about 20 mm long; back-off 0.05 m; home the usual "ready"
 pose ``[0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4]``.
@@ -18,11 +22,12 @@ import numpy as np
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.files import atomic_write_text
+from dyngrasp.robots.collision_model import fitted_urdf
 from dyngrasp.robots.from_urdf import robot_from_urdf
 from dyngrasp.robots.kinematics import parse_joints
-from dyngrasp.robots.mico import mico_spec, mico_urdf
+from dyngrasp.robots.mico import mico_spec
 from dyngrasp.robots.spec import RobotSpec
-from dyngrasp.robots.ur5 import ur5_spec, ur5_urdf
+from dyngrasp.robots.ur5 import ur5_spec
 from dyngrasp.robots.urdf import cached_urdf, joint_xml, link_xml
 
 PANDA_HOME = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -58,15 +63,21 @@ def _panda_with_grasptarget(path: Path) -> Path:
     return cached_urdf("panda", text.replace("</robot>", extra + "\n</robot>"))
 
 
+PANDA_GRIPPER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
+
+
 def panda_spec() -> RobotSpec:
-    """The Franka Panda with its hand, from pybullet_data."""
+    """The Franka Panda with its hand, from pybullet_data, its collision meshes replaced
+    by fitted primitives (:mod:`dyngrasp.robots.collision_model`)."""
     path = panda_urdf_path()
-    if "panda_grasptarget" not in {j.child for j in parse_joints(path).values()}:
+    joints = parse_joints(path)
+    if "panda_grasptarget" not in {j.child for j in joints.values()}:
         path = _panda_with_grasptarget(path)
+    fingers = tuple(joints[j].child for j in PANDA_GRIPPER_JOINTS)
     return robot_from_urdf(
-        path,
+        fitted_urdf(path, "panda", fingers),
         arm_joints=[f"panda_joint{i}" for i in range(1, 8)],
-        gripper_joints=["panda_finger_joint1", "panda_finger_joint2"],
+        gripper_joints=PANDA_GRIPPER_JOINTS,
         tcp_link="panda_grasptarget",
         backoff_m=0.05,
         home=PANDA_HOME,
@@ -78,36 +89,52 @@ def panda_spec() -> RobotSpec:
 
 
 _ROBOTS = {"ur5": ur5_spec, "mico": mico_spec, "panda": panda_spec}
+#: dyngrasp's robots without conveyor parameters of their own in the paper, and the paper
+#: robot whose parameters their tasks use: the Panda's reach (0.855 m) is close to the
+#: UR5's (0.85 m), so it takes the UR5's (harder) setting.
+TASKS_AS = {"panda": "ur5"}
+
+
+def builtin_robot_names() -> list[str]:
+    """dyngrasp's own robots."""
+    return list(_ROBOTS)
 
 
 def robot_names() -> list[str]:
-    """Names accepted by :func:`get_robot`."""
-    return list(_ROBOTS)
+    """Names accepted by :func:`get_robot`: dyngrasp's own robots, then the user's."""
+    from dyngrasp.robots.user import user_robot_names
+
+    return [*_ROBOTS, *user_robot_names()]
 
 
 def get_robot(name: str) -> RobotSpec:
     """A fresh spec of robot ``name`` (its URDF generated or reused from the cache)."""
-    if name not in _ROBOTS:
-        raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
-    return _ROBOTS[name]()
+    if name in _ROBOTS:
+        return _ROBOTS[name]()
+    from dyngrasp.robots.user import user_robot, user_robot_names
+
+    if name in user_robot_names():
+        return user_robot(name)
+    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(robot_names())}")
 
 
-def urdf_text(name: str) -> str:
-    """The URDF of robot ``name``; Panda's with absolute mesh paths so it loads anywhere."""
-    if name == "ur5":
-        return ur5_urdf()
-    if name == "mico":
-        return mico_urdf()
-    if name == "panda":
-        path = panda_urdf_path()
-        return path.read_text().replace("package://meshes/", f"{path.parent / 'meshes'}/")
-    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(_ROBOTS)}")
+def tasks_robot(name: str) -> str:
+    """The robot whose conveyor parameters (speeds, distances) the tasks of robot ``name``
+    use: itself for the paper's robots, else :data:`TASKS_AS` or the user's choice."""
+    if name in _ROBOTS:
+        return TASKS_AS.get(name, name)
+    from dyngrasp.robots.user import robot_record, user_robot_names
+
+    if name in user_robot_names():
+        return robot_record(name)["tasks_as"]
+    raise DyngraspError(f"unknown robot '{name}': choose one of {', '.join(robot_names())}")
 
 
 def write_urdf(name: str, out_path) -> Path:
-    """Write robot ``name``'s URDF to ``out_path``; returns the path."""
+    """Write robot ``name``'s URDF (the one dyngrasp simulates: mesh names absolute, so it
+    loads anywhere) to ``out_path``; returns the path."""
     out_path = Path(out_path)
-    text = urdf_text(name)
+    text = get_robot(name).urdf_path.read_text()
     if out_path.parent and not out_path.parent.exists():
         raise DyngraspError(f"directory {out_path.parent} does not exist")
     atomic_write_text(out_path, text)
