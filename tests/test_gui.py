@@ -7,6 +7,7 @@ import json
 import os
 import select
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -78,6 +79,21 @@ w.close()
 """
 
 
+def _await_x_socket(path: Path, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:
+    """Wait until the X server behind the socket ``path`` accepts a connection."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+            try:
+                sock.connect(str(path))
+                return
+            except OSError:
+                pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            pytest.fail(f"Xvfb's socket {path} accepts no connection")
+        time.sleep(0.1)
+
+
 @pytest.fixture
 def xvfb():
     """A virtual X display (Xvfb) for this test: its DISPLAY name. Xvfb picks a free
@@ -106,7 +122,9 @@ def xvfb():
                 answer += chunk
             elif proc.poll() is not None or time.monotonic() > deadline:
                 pytest.fail("Xvfb did not name a display within 30 s")
-        yield f":{int(answer)}"
+        n = int(answer)
+        _await_x_socket(Path(f"/tmp/.X11-unix/X{n}"), proc)
+        yield f":{n}"
     finally:
         os.close(read)
         proc.terminate()
@@ -117,9 +135,17 @@ def test_the_window_opens_and_draws_a_cycles_overlays(xvfb, monkeypatch):
     """In a child process (PyBullet allows one window per process): the world in the
     window, the live view started, and one cycle's overlays drawn as debug lines."""
     env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(ROOT / "src")}
-    done = subprocess.run(
-        [sys.executable, "-c", WINDOW_SCRIPT], env=env, capture_output=True, text=True, timeout=120
-    )
+    for _ in range(3):  # a loaded machine's X server can refuse a first client
+        done = subprocess.run(
+            [sys.executable, "-c", WINDOW_SCRIPT],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        if "cannot connect to X server" not in done.stderr:
+            break
+        time.sleep(1.0)
     assert done.returncode == 0, done.stderr[-2000:]
     line = next(x for x in done.stdout.splitlines() if x.startswith("COUNTS "))
     counts = json.loads(line.removeprefix("COUNTS "))
