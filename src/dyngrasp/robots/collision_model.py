@@ -431,10 +431,12 @@ def fitted_model(urdf_path: Path, box_links: tuple[str, ...] = ()) -> CollisionM
 
 def fitted_urdf(urdf_path: Path, name: str, box_links: tuple[str, ...] = ()) -> Path:
     """The cached :func:`fitted_model` of ``urdf_path`` (``<cache>/urdf/<name>-<hash>.urdf``),
-    fitted again only when the URDF, its meshes, ``box_links`` or :data:`FIT_VERSION`
-    changed."""
+    fitted again when the URDF's place or content, its meshes, ``box_links`` or
+    :data:`FIT_VERSION` changed (the fitted URDF names its meshes by absolute path, so a
+    copy of the same URDF elsewhere, as another environment's, has its own)."""
     urdf_path = Path(urdf_path)
     h = hashlib.sha256(f"fit-v{FIT_VERSION} {sorted(box_links)}".encode())
+    h.update(str(urdf_path.resolve()).encode())
     h.update(urdf_path.read_bytes())
     for mesh in ET.parse(urdf_path).getroot().iter("mesh"):
         path = mesh_file(mesh.get("filename", ""), urdf_path)
