@@ -45,6 +45,8 @@ PANDA_CHOICES = [
     "15,7.5,10,12.5,15,20,20",
     "--gripper-force-n",
     "70",
+    "--backoff-m",
+    "0.075",
 ]
 
 

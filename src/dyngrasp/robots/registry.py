@@ -68,7 +68,10 @@ PANDA_GRIPPER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 
 def panda_spec() -> RobotSpec:
     """The Franka Panda with its hand, from pybullet_data, its collision meshes replaced
-    by fitted primitives (:mod:`dyngrasp.robots.collision_model`)."""
+    by fitted primitives (:mod:`dyngrasp.robots.collision_model`). Its pre-grasp backs off
+    0.075 m, as the UR5's Robotiq: its tasks are the UR5's (:data:`TASKS_AS`), and at their
+    5 cm/s the Mico's 0.05 m left the arm outside CANGRASP's 1.1 b (quick artifacts, linear
+    ``rm``: cube 2 of 3 grasped at 0.05 m, 4 of 5 at 0.075 m)."""
     path = panda_urdf_path()
     joints = parse_joints(path)
     if "panda_grasptarget" not in {j.child for j in joints.values()}:
@@ -79,7 +82,7 @@ def panda_spec() -> RobotSpec:
         arm_joints=[f"panda_joint{i}" for i in range(1, 8)],
         gripper_joints=PANDA_GRIPPER_JOINTS,
         tcp_link="panda_grasptarget",
-        backoff_m=0.05,
+        backoff_m=0.075,
         home=PANDA_HOME,
         finger_depth_m=0.02,
         gripper_force_n=70.0,
