@@ -216,3 +216,35 @@ def test_sinusoid_prediction_truth_predicts_sinusoids_from_the_path(
     values = {**preset("paper"), "sinusoid_prediction": "truth" if truth else "predictor"}
     opts = TrialOptions(method=method, **trial_values(values))
     assert predictor_name(task, get_method(method), opts) == expected
+
+
+def test_the_slab_width_reaches_the_world_and_the_planning_scene():
+    """--slab-width-m (a study of the original's 8 cm slab) sizes the simulated slab and
+    the planner's alike; the default is the paper's 10 cm and in both presets."""
+    from dyngrasp.bullet import pybullet as p
+    from dyngrasp.motions import slab_pose
+    from dyngrasp.planning.scene import scene_for_task
+    from dyngrasp.sim.world import World
+
+    assert preset("paper")["slab_width_m"] == preset("dyngrasp")["slab_width_m"] == 0.10
+    assert departures(id_options(with_protocol({"protocol": "paper", "slab_width_m": 0.08})))
+    task = sample_tasks("ur5", "slab", ["cube"], 1, 0)[0]
+    assert slab_pose(task)[2][1] == 0.10 and slab_pose(task, 0.08)[2][1] == 0.08
+    robot = get_robot("ur5")
+    world = World(task, robot, object_kind="primitive", slab_width_m=0.08)
+    try:
+        dims = p.getCollisionShapeData(world.slab, -1, physicsClientId=world.client)[0][3]
+        assert dims[1] == pytest.approx(0.08)
+    finally:
+        world.close()
+    narrow = scene_for_task(task, robot, 0.08)
+    wide = scene_for_task(task, robot)
+    try:
+        across = [
+            p.getCollisionShapeData(s.statics[-1], -1, physicsClientId=s.client)[0][3][1]
+            for s in (narrow, wide)
+        ]
+        assert across[1] - across[0] == pytest.approx(0.02)  # both grown by the clearance
+    finally:
+        narrow.close()
+        wide.close()

@@ -28,6 +28,7 @@ from typing import Any
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.objects.registry import MODEL_KINDS
+from dyngrasp.physical import SLAB_SIZE_M
 from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
 from dyngrasp.pipeline.config import (
     CANGRASP_MODES,
@@ -336,6 +337,17 @@ OPTIONS: tuple[Option, ...] = (
         "the method the ablations noseed and nopred take a part from: rm (the paper's text, "
         "its best model), or reach (the original's run scripts)",
         choices=("rm", "reach"),
+    ),
+    Option(
+        "slab_width_m",
+        float,
+        SLAB_SIZE_M[1],
+        "the top slab's width across the path (the paper's text: 0.10 m; the original's "
+        "code built 0.08 m)",
+        unit="m",
+        low=0.02,
+        high=0.5,
+        bounds_from="from a 2 cm strip to half a metre, wider than any path's reach",
     ),
     Option(
         "knock_over",

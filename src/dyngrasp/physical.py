@@ -14,6 +14,9 @@ GRAVITY_MPS2 = 9.8
 PAD_SIZE_M = (0.10, 0.10, 0.02)
 #: Half the pad's height (m): the pad's centre is this far below its top face.
 PAD_HALF_HEIGHT_M = 0.5 * PAD_SIZE_M[2]
+#: Top slab: length along the path, width across it, thickness (m) (the paper; the
+#: original's code built it 8 cm wide: the ``slab_width_m`` option).
+SLAB_SIZE_M = (1.0, 0.10, 0.02)
 #: The pad's mass (kg) and its lateral friction coefficient with the object.
 PAD_MASS_KG = 0.1
 PAD_FRICTION = 1.0

@@ -42,7 +42,7 @@ from dyngrasp.geometry import yaw_quat
 from dyngrasp.motions.scenarios import PATH_CHORD, get_scenario
 from dyngrasp.motions.task import Obstacle, Task
 from dyngrasp.objects import OBSTACLE_NAMES, get_object
-from dyngrasp.physical import PAD_SIZE_M
+from dyngrasp.physical import PAD_SIZE_M, SLAB_SIZE_M
 
 #: Half the pad's diagonal (m): the radius of the circle covering the pad from above.
 PAD_HALF_DIAGONAL_M = 0.5 * math.hypot(PAD_SIZE_M[0], PAD_SIZE_M[1])
@@ -53,9 +53,6 @@ REGION_LENGTH_M = 0.3
 REGION_GAP_M = 0.05
 #: Range (m) of an obstacle centre's distance from the path.
 OBSTACLE_OFFSET_RANGE_M = (0.15, 0.25)
-#: Top slab: length along the path, width across it, thickness (m) (paper; the code used
-#: 8 cm width).
-SLAB_SIZE_M = (1.0, 0.10, 0.02)
 #: Gap (m) between the pad's top face and the slab's bottom face.
 SLAB_CLEARANCE_M = 0.40
 
@@ -196,6 +193,7 @@ def place_obstacles(
 
 def slab_pose(
     task: Task,
+    width_m: float = SLAB_SIZE_M[1],
 ) -> tuple[
     tuple[float, float, float], tuple[float, float, float, float], tuple[float, float, float]
 ]:
@@ -206,6 +204,7 @@ def slab_pose(
     ``theta + pi/2`` so that its x axis runs along the path, centred over the path
     midpoint ``r n``, its bottom face ``SLAB_CLEARANCE_M`` = 0.40 m above the pad's top
     face (the higher end of the pad, 0.01 + 0.01 m for a pad on the floor: centre z 0.43).
+    ``width_m`` (m) replaces the 0.10 m across (the original's code built 0.08 m).
     Defined for the linear family of paths only.
     """
     if get_scenario(task.scenario).path != PATH_CHORD:
@@ -214,7 +213,7 @@ def slab_pose(
         )
     n, _ = _frame(task.theta_rad)
     pad_top = max(task.z_start_m, task.z_end_m) + 0.5 * PAD_SIZE_M[2]
-    size = (task.length_m, SLAB_SIZE_M[1], SLAB_SIZE_M[2])
+    size = (task.length_m, float(width_m), SLAB_SIZE_M[2])
     centre = (
         float(task.distance_m * n[0]),
         float(task.distance_m * n[1]),

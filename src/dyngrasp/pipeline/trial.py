@@ -118,8 +118,10 @@ def run_trial(
     knocked: dict[str, float] = {}
     method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
-    world = World(task, robot, object_kind=opts.object_kind, gui=gui)
-    scene = scene_for_task(task, robot)
+    world = World(
+        task, robot, object_kind=opts.object_kind, gui=gui, slab_width_m=opts.slab_width_m
+    )
+    scene = scene_for_task(task, robot, opts.slab_width_m)
     recorder = None
     try:
         if opts.video:

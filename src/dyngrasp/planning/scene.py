@@ -482,9 +482,10 @@ class PlanningScene(CollisionChecker):
         p.disconnect(self.client)
 
 
-def scene_for_task(task, robot: RobotSpec) -> PlanningScene:
+def scene_for_task(task, robot: RobotSpec, slab_width_m: float | None = None) -> PlanningScene:
     """The planning scene of a task (a :class:`dyngrasp.motions.Task`): its obstacles
-    standing on the floor and its slab; the target and pad are placed per query."""
+    standing on the floor and its slab (``slab_width_m`` across, m; None: the default of
+    :func:`~dyngrasp.motions.slab_pose`); the target and pad are placed per query."""
     from dyngrasp.motions import slab_pose
 
     scene = PlanningScene(robot, object_kind="primitive")
@@ -494,5 +495,5 @@ def scene_for_task(task, robot: RobotSpec) -> PlanningScene:
         pose[2] = -m.bottom_z
         scene.add_static(o.object, Pose.from_list(pose))
     if task.slab:
-        scene.add_box(*slab_pose(task))
+        scene.add_box(*(slab_pose(task) if slab_width_m is None else slab_pose(task, slab_width_m)))
     return scene

@@ -36,6 +36,7 @@ from dyngrasp.physical import (
     PAD_MASS_KG,
     PAD_MAX_FORCE_N,
     PAD_SIZE_M,
+    SLAB_SIZE_M,
 )
 from dyngrasp.robots import RobotSpec
 
@@ -77,10 +78,13 @@ class World:
         robot: RobotSpec,
         object_kind: str,
         gui: bool = False,
+        slab_width_m: float = SLAB_SIZE_M[1],
     ) -> None:
         """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
-        says clearly where no display exists) instead of headless."""
+        says clearly where no display exists) instead of headless. ``slab_width_m``: the
+        top slab's width across the path (m)."""
         self.task = task
+        self.slab_width_m = float(slab_width_m)
         self.robot = robot
         self.motion = ConveyorMotion(task)
         self.t = 0.0
@@ -197,7 +201,7 @@ class World:
         return body
 
     def _load_slab(self) -> int:
-        centre, quat, size = slab_pose(self.task)
+        centre, quat, size = slab_pose(self.task, self.slab_width_m)
         c = self.client
         half = [s / 2 for s in size]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
