@@ -12,6 +12,7 @@ import pytest
 from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import quat_to_matrix
 from dyngrasp.motions import sample_task
+from dyngrasp.pipeline.result import TIMING_FIELDS
 from dyngrasp.robots import fk, get_robot
 from dyngrasp.sim.recording import (
     ARRAYS,
@@ -23,18 +24,6 @@ from dyngrasp.sim.recording import (
     load_recording,
     save_recording,
 )
-
-#: Result fields that measure wall-clock time (they differ between any two runs).
-TIMING_FIELDS = {
-    "wall_s",
-    "timing_s",
-    "planner_ms_p50",
-    "planner_ms_p99",
-    "cycle_ms_p50",
-    "cycle_ms_p99",
-    "cycle_ms_max",
-    "cycle_part_ms_p99",
-}
 
 
 def _untimed(row: dict) -> dict:

@@ -6,6 +6,7 @@ import pytest
 
 from dyngrasp.cli import main
 from dyngrasp.motions import sample_tasks, write_tasks
+from dyngrasp.pipeline.result import TIMING_FIELDS
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
 from dyngrasp.robots import get_robot
 
@@ -13,21 +14,7 @@ FAST = TrialOptions(method="simple", object_kind="primitive")
 
 
 def _strip(d: dict) -> dict:
-    return {
-        k: v
-        for k, v in d.items()
-        if k
-        not in (
-            "wall_s",
-            "timing_s",
-            "planner_ms_p50",
-            "planner_ms_p99",
-            "cycle_ms_p50",
-            "cycle_ms_p99",
-            "cycle_ms_max",
-            "cycle_part_ms_p99",
-        )
-    }
+    return {k: v for k, v in d.items() if k not in TIMING_FIELDS}
 
 
 def test_ur5_grasps_a_moving_cube_and_lifts_it():

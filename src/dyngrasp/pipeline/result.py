@@ -6,6 +6,21 @@ from dataclasses import asdict, dataclass
 
 from dyngrasp import __version__
 
+#: The result fields measured on the wall clock: they differ between any two runs of the
+#: same trial, and every other field is reproducible from the task line and options.
+TIMING_FIELDS = frozenset(
+    {
+        "wall_s",
+        "timing_s",
+        "planner_ms_p50",
+        "planner_ms_p99",
+        "cycle_ms_p50",
+        "cycle_ms_p99",
+        "cycle_ms_max",
+        "cycle_part_ms_p99",
+    }
+)
+
 
 @dataclass(frozen=True)
 class TrialResult:

@@ -286,6 +286,7 @@ def _drive(
     close_at = done_at = None
     was_lifted = False
     go_on = opts.knock_over == "continue"
+    knocked = {} if knocked is None else knocked
     limit = world.motion.duration
     try:
         while True:
@@ -336,7 +337,7 @@ def _drive(
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
                 reason = judge.monitor(world, target_in_hand=world.gripper_closed)
-                if reason == "knocked_over" and knocked is not None:
+                if reason == "knocked_over":
                     knocked.setdefault("t", round(world.t, 6))
                     if go_on:
                         reason = None

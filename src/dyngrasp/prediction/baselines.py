@@ -7,6 +7,7 @@ All take observations and answer in the robot base frame (m, s, quaternions xyzw
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -97,7 +98,36 @@ class ConstantVelocityPredictor(Predictor):
         return self._v
 
 
-class OraclePredictor(Predictor):
+class _KnownMotion(Predictor):
+    """A predictor told the motion as a function of time (privileged knowledge): ready
+    after one observation, which only sets its clock and last pose; :meth:`velocity` is
+    the central difference of :meth:`_position_at` over ``±dt_s`` around ``t_last``."""
+
+    min_observations = 1
+
+    def __init__(self, fn: Callable[[float], object], what: str, dt_s: float = 1e-3) -> None:
+        if not callable(fn):
+            raise DyngraspError(f"{type(self).__name__} needs {what}")
+        self.dt_s = float(dt_s)
+        super().__init__(yaw_window=2)
+
+    @abstractmethod
+    def _position_at(self, t: float) -> np.ndarray:
+        """The known position (3,) m at time ``t`` (s)."""
+
+    def _reset_position(self) -> None:
+        pass
+
+    def _update_position(self, t: float, p: np.ndarray) -> None:
+        pass
+
+    def _velocity(self) -> np.ndarray:
+        a = self._position_at(self._t_last - self.dt_s)
+        b = self._position_at(self._t_last + self.dt_s)
+        return (b - a) / (2.0 * self.dt_s)
+
+
+class OraclePredictor(_KnownMotion):
     """Returns the true future pose ``fn(t_last + h)``; for diagnosis only.
 
     ``fn`` maps a time (s, the observation clock) to the true object pose (a
@@ -109,22 +139,14 @@ class OraclePredictor(Predictor):
 
     source_name = "oracle"
 
-    min_observations = 1
-
     def __init__(
         self, fn: Callable[[float], Pose | Sequence[float] | np.ndarray], dt_s: float = 1e-3
     ) -> None:
-        if not callable(fn):
-            raise DyngraspError("OraclePredictor needs fn: a function of time returning a Pose")
+        super().__init__(fn, "fn: a function of time returning a Pose", dt_s)
         self.fn = fn
-        self.dt_s = float(dt_s)
-        super().__init__(yaw_window=2)
 
-    def _reset_position(self) -> None:
-        pass
-
-    def _update_position(self, t: float, p: np.ndarray) -> None:
-        pass
+    def _position_at(self, t: float) -> np.ndarray:
+        return pose_to_arrays(self.fn(t))[0]
 
     def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
         return self.predict_many(horizons)[:, :3]
@@ -141,11 +163,6 @@ class OraclePredictor(Predictor):
             out[i, :3], out[i, 3:] = p, q
         return out
 
-    def _velocity(self) -> np.ndarray:
-        a, _ = pose_to_arrays(self.fn(self._t_last - self.dt_s))
-        b, _ = pose_to_arrays(self.fn(self._t_last + self.dt_s))
-        return (b - a) / (2.0 * self.dt_s)
-
     def yaw_rate(self) -> float:
         """True yaw rate about world z (rad/s) by central difference of ``fn``."""
         if self._t_last is None:
@@ -156,7 +173,7 @@ class OraclePredictor(Predictor):
         return yaw_about_world_z(r) / (2.0 * self.dt_s)
 
 
-class PathPredictor(Predictor):
+class PathPredictor(_KnownMotion):
     """The last observed pose carried along the conveyor's known path: as the original
     code predicted in its sinusoid runs (``use_gt``), with privileged knowledge of the
     path.
@@ -170,31 +187,16 @@ class PathPredictor(Predictor):
 
     source_name = "path"
 
-    min_observations = 1
-
     def __init__(self, path: Callable[[float], np.ndarray], dt_s: float = 1e-3) -> None:
-        if not callable(path):
-            raise DyngraspError("PathPredictor needs path: a function of time returning a position")
+        super().__init__(path, "path: a function of time returning a position", dt_s)
         self.path = path
-        self.dt_s = float(dt_s)
-        super().__init__(yaw_window=2)
 
-    def _reset_position(self) -> None:
-        pass
-
-    def _update_position(self, t: float, p: np.ndarray) -> None:
-        pass
+    def _position_at(self, t: float) -> np.ndarray:
+        return np.asarray(self.path(t), dtype=float)
 
     def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
-        t = self._t_last
-        now = np.asarray(self.path(t), dtype=float)
-        ahead = np.array([self.path(t + float(h)) for h in horizons], dtype=float)
-        return self._p_last[None, :] + ahead - now[None, :]
-
-    def _velocity(self) -> np.ndarray:
-        a = np.asarray(self.path(self._t_last - self.dt_s), dtype=float)
-        b = np.asarray(self.path(self._t_last + self.dt_s), dtype=float)
-        return (b - a) / (2.0 * self.dt_s)
+        ahead = np.array([self._position_at(self._t_last + float(h)) for h in horizons])
+        return self._p_last[None, :] + ahead - self._position_at(self._t_last)[None, :]
 
     def yaw_rate(self) -> float:
         """Always 0: the pad does not turn on the paths this predictor serves."""
