@@ -45,6 +45,9 @@ TASK_LAYOUTS = ("all-around", "original")
 #: What knocking the target or an obstacle over does (the ``knock_over`` option).
 KNOCK_OVERS = ("stop", "continue")
 
+#: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`).
+TARGET_RIDES = ("kinematic", "contact")
+
 #: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
 #: option): the trial's predictor, or the truth (the conveyor's future path).
 SINUSOID_PREDICTIONS = ("predictor", "truth")
@@ -365,6 +368,16 @@ OPTIONS: tuple[Option, ...] = (
         "conveyor's true future path (the original's runs of that column; privileged); "
         "nopred predicts nothing either way",
         choices=SINUSOID_PREDICTIONS,
+    ),
+    Option(
+        "target_ride",
+        str,
+        TARGET_RIDES[0],
+        "how the target rides the pad: carried rigidly while no other body is within 5 cm "
+        "of it (faster; the same outcomes within noise, docs/results/speed.md), or held by "
+        "friction on every physics step",
+        choices=TARGET_RIDES,
+        protocol=False,
     ),
     Option(
         "protocol",

@@ -119,7 +119,12 @@ def run_trial(
     method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
     world = World(
-        task, robot, object_kind=opts.object_kind, gui=gui, slab_width_m=opts.slab_width_m
+        task,
+        robot,
+        object_kind=opts.object_kind,
+        gui=gui,
+        slab_width_m=opts.slab_width_m,
+        target_ride=opts.target_ride,
     )
     scene = scene_for_task(task, robot, opts.slab_width_m)
     recorder = None

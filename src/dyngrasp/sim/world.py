@@ -7,7 +7,10 @@ conveyor path by a fixed constraint every step, the target riding on it by frict
 
 Departures, each for fidelity: the pad does not touch the floor (its collision with the
 floor is filtered out, so floor friction cannot drag it), objects carry their real masses,
-and the arm is driven by its joint motors within the published effort limits.
+and the arm is driven by its joint motors within the published effort limits. For speed,
+the target rides the pad rigidly while nothing else is near it
+(:mod:`dyngrasp.sim.ride`; ``target_ride`` "contact" keeps it on the pad by friction
+throughout).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.geometry import Pose, yaw_quat
 from dyngrasp.motions import ConveyorMotion, Task, slab_pose
 from dyngrasp.objects.models import object_model
+from dyngrasp.options import TARGET_RIDES
 from dyngrasp.physical import (
     GRAVITY_MPS2,
     PAD_FRICTION,
@@ -39,6 +43,7 @@ from dyngrasp.physical import (
     SLAB_SIZE_M,
 )
 from dyngrasp.robots import RobotSpec
+from dyngrasp.sim.ride import KinematicRide
 
 TIME_STEP = 1.0 / 240.0
 #: Physics steps of the pad's path evaluated at once (10 s).
@@ -79,10 +84,15 @@ class World:
         object_kind: str,
         gui: bool = False,
         slab_width_m: float = SLAB_SIZE_M[1],
+        target_ride: str = TARGET_RIDES[0],
     ) -> None:
         """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
         says clearly where no display exists) instead of headless. ``slab_width_m``: the
-        top slab's width across the path (m)."""
+        top slab's width across the path (m). ``target_ride``: "kinematic", the target
+        carried rigidly on the pad while nothing else is near (:mod:`dyngrasp.sim.ride`),
+        or "contact", on the pad by friction throughout."""
+        if target_ride not in TARGET_RIDES:
+            raise ValueError(f"target_ride {target_ride!r}: choose one of {TARGET_RIDES}")
         self.task = task
         self.slab_width_m = float(slab_width_m)
         self.robot = robot
@@ -120,6 +130,11 @@ class World:
         ]
         self.obstacle_start = [self.body_state(b).pose for b in self.obstacles]
         self.slab = self._load_slab() if task.slab else None
+        self.ride = (
+            KinematicRide(c, self.target, self.pad, ignored=(self.floor,))
+            if target_ride == "kinematic"
+            else None
+        )
 
     # ------------------------------------------------------------------ building
     def _load_robot(self) -> None:
@@ -248,7 +263,11 @@ class World:
                 physicsClientId=c,
             )
             t1 = time.perf_counter()
+            if self.ride is not None:
+                self.ride.before_step(self.step_count)
             p.stepSimulation(physicsClientId=c)
+            if self.ride is not None:
+                self.ride.after_step()
             self.conveyor_s += t1 - t0
             self.physics_s += time.perf_counter() - t1
 

@@ -1,0 +1,101 @@
+"""The target carried rigidly on the pad while nothing else can reach it.
+
+A target resting on the moving pad costs the solver its contact with the pad on every
+physics step (most of a step's cost, ``docs/results/speed.md``), though nothing happens
+there: friction keeps it still on the pad. While no other body is near, the ride takes it
+out of the solver: its contact with the pad is filtered out, and after each step it is
+put back at its settled pose in the pad's frame, with the pad's velocity. As soon as any
+body but the pad and the floor comes within :data:`RIDE_MARGIN_M` of the target's
+bounding box, the contact is restored and PyBullet's physics carries it again; once
+nothing is near and the target is again at rest on the pad for :data:`RIDE_SETTLE_STEPS`
+steps, the ride takes it back from its new pose.
+
+Frames: world; distances in m, velocities in m/s and rad/s.
+"""
+
+from __future__ import annotations
+
+import math
+
+from dyngrasp.bullet import pybullet as p
+
+#: Another body this close (m) to the target's bounding box ends the ride. The fastest
+#: arm link moves under 3 m/s, 12.5 mm per 1/240 s step: four steps of warning.
+RIDE_MARGIN_M = 0.05
+#: Physics steps of calm (the target at rest on the pad, nothing near) before a ride.
+RIDE_SETTLE_STEPS = 24
+#: "At rest on the pad": the target's velocity relative to the pad below these.
+RIDE_CALM_MPS = 2e-3
+RIDE_CALM_RADPS = 2e-2
+#: The target rides only after this many steps of a trial (its drop onto the pad, 0.2 s).
+RIDE_FIRST_STEP = 48
+
+
+class KinematicRide:
+    """The ride of one world's target on its pad; :meth:`before_step` and
+    :meth:`after_step` bracket every physics step."""
+
+    def __init__(self, client: int, target: int, pad: int, ignored: tuple[int, ...]) -> None:
+        """``ignored``: bodies that never end a ride (the floor, which the target on the
+        pad cannot reach)."""
+        self.client = client
+        self.target = target
+        self.pad = pad
+        self._ignored = {target, pad, *ignored}
+        #: The target's pose in the pad's frame while riding, else None.
+        self.offset: tuple | None = None
+        self._calm = 0
+        #: Physics steps taken riding (for the speed report).
+        self.steps_riding = 0
+
+    @property
+    def riding(self) -> bool:
+        return self.offset is not None
+
+    def _near(self) -> bool:
+        """Is any body but the target, the pad and the floor within the margin?"""
+        c, m = self.client, RIDE_MARGIN_M
+        lo, hi = p.getAABB(self.target, -1, physicsClientId=c)
+        found = p.getOverlappingObjects([v - m for v in lo], [v + m for v in hi], physicsClientId=c)
+        return any(body not in self._ignored for body, _ in found or ())
+
+    def _at_rest_on_pad(self) -> bool:
+        c = self.client
+        lin_t, ang_t = p.getBaseVelocity(self.target, physicsClientId=c)
+        lin_p, ang_p = p.getBaseVelocity(self.pad, physicsClientId=c)
+        dv = math.dist(lin_t, lin_p)
+        dw = math.dist(ang_t, ang_p)
+        return dv < RIDE_CALM_MPS and dw < RIDE_CALM_RADPS
+
+    def before_step(self, step: int) -> None:
+        """Start or end the ride before physics step ``step`` (1-based)."""
+        c = self.client
+        if self._near():
+            self._calm = 0
+            if self.offset is not None:
+                self.offset = None
+                p.setCollisionFilterPair(self.target, self.pad, -1, -1, 1, physicsClientId=c)
+                lin, ang = p.getBaseVelocity(self.pad, physicsClientId=c)
+                p.resetBaseVelocity(self.target, lin, ang, physicsClientId=c)
+            return
+        if self.offset is not None or step <= RIDE_FIRST_STEP:
+            return
+        self._calm = self._calm + 1 if self._at_rest_on_pad() else 0
+        if self._calm >= RIDE_SETTLE_STEPS:
+            pad_pos, pad_quat = p.getBasePositionAndOrientation(self.pad, physicsClientId=c)
+            pos, quat = p.getBasePositionAndOrientation(self.target, physicsClientId=c)
+            inv_pos, inv_quat = p.invertTransform(pad_pos, pad_quat)
+            self.offset = p.multiplyTransforms(inv_pos, inv_quat, pos, quat)
+            p.setCollisionFilterPair(self.target, self.pad, -1, -1, 0, physicsClientId=c)
+
+    def after_step(self) -> None:
+        """While riding: the target back at its pose on the pad, with the pad's velocity."""
+        if self.offset is None:
+            return
+        c = self.client
+        self.steps_riding += 1
+        pad_pos, pad_quat = p.getBasePositionAndOrientation(self.pad, physicsClientId=c)
+        pos, quat = p.multiplyTransforms(pad_pos, pad_quat, *self.offset)
+        p.resetBasePositionAndOrientation(self.target, pos, quat, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(self.pad, physicsClientId=c)
+        p.resetBaseVelocity(self.target, lin, ang, physicsClientId=c)

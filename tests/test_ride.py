@@ -1,0 +1,71 @@
+"""The target's kinematic ride on the pad: on while nothing is near, off when a body
+comes close, and the same path as riding by friction."""
+
+import numpy as np
+import pytest
+
+from dyngrasp.bullet import pybullet as p
+from dyngrasp.motions import sample_tasks
+from dyngrasp.robots import get_robot
+from dyngrasp.sim import judge
+from dyngrasp.sim.ride import RIDE_FIRST_STEP, RIDE_MARGIN_M, RIDE_SETTLE_STEPS
+from dyngrasp.sim.world import World
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    return get_robot("ur5")
+
+
+@pytest.mark.parametrize("scenario", ["linear", "circular", "zmotion"])
+def test_riding_target_follows_the_same_path_as_by_friction(ur5, scenario):
+    task = sample_tasks("ur5", scenario, ["mustard_bottle"], 1, 3)[0]
+    path = {}
+    for ride in ("contact", "kinematic"):
+        with World(task, ur5, object_kind="mesh", target_ride=ride) as w:
+            xs = []
+            for _ in range(5):
+                w.step(96)
+                xs.append(w.target_pose().position)
+            path[ride] = np.array(xs)
+            if ride == "kinematic":
+                assert w.ride.riding
+                assert w.ride.steps_riding >= 480 - RIDE_FIRST_STEP - RIDE_SETTLE_STEPS - 1
+                assert judge.monitor(w, target_in_hand=False) is None
+            else:
+                assert w.ride is None
+    np.testing.assert_allclose(path["kinematic"], path["contact"], atol=1e-3)
+
+
+def test_a_body_near_the_target_ends_the_ride_and_friction_carries_it(ur5):
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    with World(task, ur5, object_kind="primitive") as w:
+        w.step(120)
+        assert w.ride.riding
+        c = w.client
+        lo, hi = p.getAABB(w.target, -1, physicsClientId=c)
+        # a small static box just inside the margin beside the target, above the pad
+        half = 0.01
+        x = hi[0] + 0.5 * RIDE_MARGIN_M + half
+        box = p.createMultiBody(
+            0.0,
+            p.createCollisionShape(p.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=c),
+            basePosition=[x, 0.5 * (lo[1] + hi[1]), hi[2] + 0.05],
+            physicsClientId=c,
+        )
+        w.step(1)
+        assert not w.ride.riding
+        # the contact with the pad is back: the target stays on the pad, not through it
+        w.step(120)
+        assert w.lowest_point_z(w.target) > w.pad_top_z() - 0.002
+        assert judge.monitor(w, target_in_hand=False) is None
+        # gone again, the target rides again once it is at rest on the pad
+        p.removeBody(box, physicsClientId=c)
+        w.step(RIDE_SETTLE_STEPS + 24)
+        assert w.ride.riding
+
+
+def test_unknown_ride_is_refused(ur5):
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    with pytest.raises(ValueError, match="target_ride"):
+        World(task, ur5, object_kind="primitive", target_ride="teleport")
