@@ -4,7 +4,11 @@ For one task per scenario and robot, the trial's world is built (arm at home, th
 on the pad, obstacles and slab as the task has them) and stepped with the pad moving along
 its path. Each row gives, in us per 1/240 s step (the best of three runs of ``--steps``):
 
-* ``step``: ``World.step`` (the pad's constraint moved, PyBullet's step);
+* ``step``: ``World.step`` with the target on the pad by friction (``target_ride``
+  "contact": the pad's constraint moved, PyBullet's step);
+* ``riding``: ``World.step`` with the target riding the pad (``target_ride``
+  "kinematic", after ``WARM_UP_STEPS``: its pad contact out of the solver; "-" where a
+  body stays within the ride's margin, such as an obstacle beside the start);
 * ``contacts``: ``performCollisionDetection`` alone on the same state (broad and narrow
   phase, the contact points the solver then works on);
 * ``solver``: the rest of the step (``step - contacts``: constraint solving, integration);
@@ -24,6 +28,10 @@ from dyngrasp.motions import sample_tasks, scenario_names
 from dyngrasp.robots import get_robot
 from dyngrasp.sim.world import World
 
+#: Steps before the riding world is timed: the target drops onto the pad and settles
+#: (its ride begins after about 0.4 s).
+WARM_UP_STEPS = 240
+
 
 def _best_us(fn, steps: int) -> float:
     best = float("inf")
@@ -37,7 +45,10 @@ def _best_us(fn, steps: int) -> float:
 
 def measure(robot: str, scenario: str, steps: int) -> dict:
     task = sample_tasks(robot, scenario, ["mustard_bottle"], 1, 2021)[0]
-    world = World(task, get_robot(robot), object_kind="mesh")
+    with World(task, get_robot(robot), object_kind="mesh", target_ride="kinematic") as world:
+        world.step(WARM_UP_STEPS)
+        riding = _best_us(world.step, steps) if world.ride.riding else None
+    world = World(task, get_robot(robot), object_kind="mesh", target_ride="contact")
     c = world.client
     try:
         step = _best_us(world.step, steps)
@@ -51,6 +62,7 @@ def measure(robot: str, scenario: str, steps: int) -> dict:
         "robot": robot,
         "scenario": scenario,
         "step_us": step,
+        "riding_us": riding,
         "contacts_us": contacts,
         "solver_us": round(step - contacts, 1),
         "arm_only_us": arm,
@@ -67,11 +79,12 @@ def main() -> None:
     if a.json:
         print(json.dumps(rows, indent=2))
         return
-    print("robot scenario     step  contacts  solver  arm-only (us per step)")
+    print("robot scenario     step  riding  contacts  solver  arm-only (us per step)")
     for r in rows:
+        riding = "   -" if r["riding_us"] is None else f"{r['riding_us']:6.1f}"
         print(
-            f"{r['robot']:5s} {r['scenario']:10s} {r['step_us']:6.1f} {r['contacts_us']:8.1f} "
-            f"{r['solver_us']:7.1f} {r['arm_only_us']:8.1f}"
+            f"{r['robot']:5s} {r['scenario']:10s} {r['step_us']:6.1f} {riding:>7s} "
+            f"{r['contacts_us']:8.1f} {r['solver_us']:7.1f} {r['arm_only_us']:8.1f}"
         )
 
 

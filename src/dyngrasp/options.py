@@ -374,8 +374,8 @@ OPTIONS: tuple[Option, ...] = (
         str,
         TARGET_RIDES[0],
         "how the target rides the pad: carried rigidly while no other body is within 5 cm "
-        "of it (faster; the same outcomes within noise, docs/results/speed.md), or held by "
-        "friction on every physics step",
+        "of it (faster: its pad contact leaves the solver; docs/results/physics_0.10), or "
+        "held by friction on every physics step",
         choices=TARGET_RIDES,
         protocol=False,
     ),

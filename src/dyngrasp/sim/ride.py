@@ -1,8 +1,8 @@
 """The target carried rigidly on the pad while nothing else can reach it.
 
 A target resting on the moving pad costs the solver its contact with the pad on every
-physics step (most of a step's cost, ``docs/results/speed.md``), though nothing happens
-there: friction keeps it still on the pad. While no other body is near, the ride takes it
+physics step (about half of a step's cost, ``benchmarks/physics_step.py``), though nothing
+happens there: friction keeps it still on the pad. While no other body is near, the ride takes it
 out of the solver: its contact with the pad is filtered out, and after each step it is
 put back at its settled pose in the pad's frame, with the pad's velocity. As soon as any
 body but the pad and the floor comes within :data:`RIDE_MARGIN_M` of the target's
