@@ -69,7 +69,20 @@ def build_parser() -> argparse.ArgumentParser:
 def _paths(args: argparse.Namespace) -> str:
     """The files a command's flags name (``--db``, ``--out``, ...), for an error that
     does not name its own."""
-    flags = ("db", "task_file", "out", "video", "record", "record_dir", "gif", "png", "plot")
+    flags = (
+        "db",
+        "old",
+        "new",
+        "md",
+        "task_file",
+        "out",
+        "video",
+        "record",
+        "record_dir",
+        "gif",
+        "png",
+        "plot",
+    )
     given = [f"--{f.replace('_', '-')} {getattr(args, f)}" for f in flags if getattr(args, f, None)]
     return ", ".join(given) or "its files"
 

@@ -205,6 +205,22 @@ def cmd_report(a) -> None:
     print_result(table, a.json, text)
 
 
+def cmd_compare(a) -> None:
+    """Pair ``--old`` and ``--new`` trial by trial (:mod:`dyngrasp.bench.paired`); print
+    the comparison (Markdown, or JSON with --json) and write the Markdown to ``--md``."""
+    from dyngrasp.bench.paired import compare, compare_markdown
+    from dyngrasp.bench.report import load_rows
+    from dyngrasp.files import atomic_write_text
+
+    if Path(a.old).resolve() == Path(a.new).resolve():
+        raise DyngraspError(f"--old and --new are the same database {a.old}: give two")
+    result = compare(load_rows(a.old), load_rows(a.new))
+    text = compare_markdown(result, a.old_label, a.new_label)
+    if a.md:
+        atomic_write_text(Path(a.md), text)
+    print_result(result, a.json, text.rstrip("\n"))
+
+
 def register(sub, robots: str, parts: list[str]) -> None:
     """Add ``bench`` (the sweep) to the subcommands ``sub``; ``parts``: the part
     benchmarks' names, for help."""
@@ -300,3 +316,18 @@ def register_report(sub) -> None:
     rp.add_argument("--out", default="report", help="the report's directory; default report")
     add_json(rp)
     rp.set_defaults(fn=cmd_report)
+    cp = sub.add_parser(
+        "compare",
+        help="two sweeps on the same task lines, trial by trial (a change's fidelity check)",
+        description="Pairs the rows of --old and --new by task line and method; per robot, "
+        "scenario and method: successes of each, gained, lost, identical trials and the "
+        "grasp-time difference; over all pairs a sign test on gained against lost and "
+        "each run's simulated/wall. --json prints {cells: [...], total: {...}}.",
+    )
+    cp.add_argument("--old", required=True, help="the sweep before the change (SQLite)")
+    cp.add_argument("--new", required=True, help="the sweep after the change (SQLite)")
+    cp.add_argument("--old-label", default="old", help="the old run's name in the table")
+    cp.add_argument("--new-label", default="new", help="the new run's name in the table")
+    cp.add_argument("--md", help="also write the Markdown table to this file")
+    add_json(cp)
+    cp.set_defaults(fn=cmd_compare)
