@@ -39,7 +39,7 @@ def test_riding_target_follows_the_same_path_as_by_friction(ur5, scenario):
 
 def test_a_body_near_the_target_ends_the_ride_and_friction_carries_it(ur5):
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
-    with World(task, ur5, object_kind="primitive") as w:
+    with World(task, ur5, object_kind="primitive", target_ride="kinematic") as w:
         w.step(120)
         assert w.ride.riding
         c = w.client

@@ -46,7 +46,7 @@ TASK_LAYOUTS = ("all-around", "original")
 KNOCK_OVERS = ("stop", "continue")
 
 #: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`).
-TARGET_RIDES = ("kinematic", "contact")
+TARGET_RIDES = ("contact", "kinematic")
 
 #: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
 #: option): the trial's predictor, or the truth (the conveyor's future path).
@@ -373,9 +373,9 @@ OPTIONS: tuple[Option, ...] = (
         "target_ride",
         str,
         TARGET_RIDES[0],
-        "how the target rides the pad: carried rigidly while no other body is within 5 cm "
-        "of it (faster: its pad contact leaves the solver; docs/results/physics_0.10), or "
-        "held by friction on every physics step",
+        "how the target rides the pad: held by friction on every physics step, or carried "
+        "rigidly while no other body is within 5 cm of it (its pad contact out of the "
+        "solver: 3-8% faster sweeps, outcomes within noise; docs/results/target_ride)",
         choices=TARGET_RIDES,
         protocol=False,
     ),

@@ -8,9 +8,8 @@ conveyor path by a fixed constraint every step, the target riding on it by frict
 Departures, each for fidelity: the pad does not touch the floor (its collision with the
 floor is filtered out, so floor friction cannot drag it), objects carry their real masses,
 and the arm is driven by its joint motors within the published effort limits. For speed,
-the target rides the pad rigidly while nothing else is near it
-(:mod:`dyngrasp.sim.ride`; ``target_ride`` "contact" keeps it on the pad by friction
-throughout).
+``target_ride`` "kinematic" carries the target rigidly on the pad while nothing else is
+near it (:mod:`dyngrasp.sim.ride`).
 """
 
 from __future__ import annotations
@@ -88,9 +87,9 @@ class World:
     ) -> None:
         """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
         says clearly where no display exists) instead of headless. ``slab_width_m``: the
-        top slab's width across the path (m). ``target_ride``: "kinematic", the target
-        carried rigidly on the pad while nothing else is near (:mod:`dyngrasp.sim.ride`),
-        or "contact", on the pad by friction throughout."""
+        top slab's width across the path (m). ``target_ride``: "contact", the target
+        on the pad by friction throughout, or "kinematic", carried rigidly on the pad
+        while nothing else is near (:mod:`dyngrasp.sim.ride`)."""
         if target_ride not in TARGET_RIDES:
             raise ValueError(f"target_ride {target_ride!r}: choose one of {TARGET_RIDES}")
         self.task = task
