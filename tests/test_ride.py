@@ -69,3 +69,24 @@ def test_unknown_ride_is_refused(ur5):
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
     with pytest.raises(ValueError, match="target_ride"):
         World(task, ur5, object_kind="primitive", target_ride="teleport")
+
+
+def test_a_target_off_the_pad_never_rides(ur5):
+    """Knocked onto the floor and at rest there, with the pad stopped beside it, the
+    target is still relative to the pad but not on it."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    with World(task, ur5, object_kind="primitive", target_ride="kinematic") as w:
+        c = w.client
+        p.setCollisionFilterPair(w.pad, w.floor, -1, -1, 1, physicsClientId=c)
+        pad_pos, _ = p.getBasePositionAndOrientation(w.pad, physicsClientId=c)
+        p.resetBasePositionAndOrientation(
+            w.target, [pad_pos[0] + 0.3, pad_pos[1], 0.05], [0, 0, 0, 1], physicsClientId=c
+        )
+        p.removeConstraint(w.pad_constraint, physicsClientId=c)
+        w.pad_constraint = p.createConstraint(
+            w.pad, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pad_pos, physicsClientId=c
+        )
+        w._pad_target = lambda step: list(pad_pos)
+        w.step(240)
+        assert not w.ride.riding
+        assert w.ride.steps_riding == 0

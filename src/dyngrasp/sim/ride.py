@@ -60,7 +60,10 @@ class KinematicRide:
         return any(body not in self._ignored for body, _ in found or ())
 
     def _at_rest_on_pad(self) -> bool:
+        """Is the target touching the pad and still relative to it?"""
         c = self.client
+        if not p.getContactPoints(self.target, self.pad, physicsClientId=c):
+            return False
         lin_t, ang_t = p.getBaseVelocity(self.target, physicsClientId=c)
         lin_p, ang_p = p.getBaseVelocity(self.pad, physicsClientId=c)
         dv = math.dist(lin_t, lin_p)
