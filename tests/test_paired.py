@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gzip
 import json
+from pathlib import Path
 
 import pytest
 
@@ -107,11 +109,16 @@ def test_the_command_writes_markdown_and_prints_json(tmp_path, capsys):
 def test_bad_inputs_are_one_line_and_exit_2(tmp_path, capsys):
     old = _db(tmp_path / "old.sqlite", OLD)
     other = _db(tmp_path / "other.sqlite", [_row(77, True, 1.0)])
+    gz = tmp_path / "old.sqlite.gz"
+    gz.write_bytes(gzip.compress(Path(old).read_bytes()))
     for args, words in (
         (["--old", old, "--new", old], "same database"),
+        (["--old", str(gz), "--new", other], "gunzip -k"),
+        (["--old", old, "--new", other, "--md", str(tmp_path / "no" / "t.md")], "does not exist"),
         (["--old", old, "--new", str(tmp_path / "none.sqlite")], "no results database"),
         (["--old", old, "--new", other], "share no trial"),
     ):
         assert main(["compare", *args]) == 2
         err = capsys.readouterr().err.strip()
         assert words in err and "\n" not in err
+    assert gzip.decompress(gz.read_bytes()) == Path(old).read_bytes()

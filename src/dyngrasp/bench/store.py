@@ -61,6 +61,8 @@ RESULT_KEYS = tuple(
     c.split()[0] for c in COLUMNS if c.split()[0] not in ("trial_id", "task_index", "result")
 )
 _FIX = "give a dyngrasp results database, or a new file"
+#: The first two bytes of a gzip file.
+GZIP_MAGIC = b"\x1f\x8b"
 
 
 def trial_id(task: dict, method: str, options: dict) -> str:
@@ -153,11 +155,23 @@ class ResultStore:
                     f"cannot read {self.path}: SQLite cannot open it read-only ({_FIX})"
                 ) from None
         except sqlite3.DatabaseError as e:
-            raise DyngraspError(f"{self.path} is not a dyngrasp results database: {e}") from None
+            raise DyngraspError(self._not_a_database(e)) from None
         try:
             return sqlite3.connect(f"{uri}?mode=ro&immutable=1", uri=True)
         except sqlite3.Error as e:
             raise DyngraspError(f"cannot read {self.path}: {e} ({_FIX})") from None
+
+    def _not_a_database(self, error: Exception) -> str:
+        """Why ``self.path`` is refused: gzipped (the committed databases are), or not
+        SQLite at all."""
+        with open(self.path, "rb") as fh:
+            gzipped = fh.read(2) == GZIP_MAGIC
+        if gzipped:
+            return (
+                f"{self.path} is gzipped: `gunzip -k {self.path}` first, then give the "
+                "database it writes"
+            )
+        return f"{self.path} is not a dyngrasp results database: {error}"
 
     def _check(self) -> set[str]:
         """The tables present, after refusing (DyngraspError, nothing written) a file that
@@ -167,7 +181,7 @@ class ResultStore:
             rows = self.db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
             tables = {r[0] for r in rows}
         except sqlite3.DatabaseError as e:
-            raise DyngraspError(f"{self.path} is not a dyngrasp results database: {e}") from None
+            raise DyngraspError(self._not_a_database(e)) from None
         try:
             check = [r[0] for r in self.db.execute("PRAGMA quick_check")]
         except sqlite3.DatabaseError as e:

@@ -214,6 +214,8 @@ def cmd_compare(a) -> None:
 
     if Path(a.old).resolve() == Path(a.new).resolve():
         raise DyngraspError(f"--old and --new are the same database {a.old}: give two")
+    if a.md:
+        check_writable(a.md, "--md")
     result = compare(load_rows(a.old), load_rows(a.new))
     text = compare_markdown(result, a.old_label, a.new_label)
     if a.md:
