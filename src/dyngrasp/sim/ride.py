@@ -45,7 +45,7 @@ class KinematicRide:
         #: The target's pose in the pad's frame while riding, else None.
         self.offset: tuple | None = None
         self._calm = 0
-        #: Physics steps taken riding (for the speed report).
+        #: Physics steps taken riding.
         self.steps_riding = 0
 
     @property
