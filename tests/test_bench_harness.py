@@ -250,3 +250,20 @@ def test_only_the_outcomes_asked_for_keep_their_recording(tmp_path):
     assert row["failure_reason"] == "crashed" and not list(tmp_path.glob("*.dgrec.npz"))
     with pytest.raises(DyngraspError, match="unknown --record-which"):
         with_recordings(grid, str(tmp_path), "some")
+
+
+def test_time_by_part_per_simulated_step():
+    from dyngrasp.cli.sweep import time_by_part
+
+    stats = {
+        "sim_s": 1.0,  # 240 physics steps
+        "parts_s": {"physics": 0.048, "controller": 0.024, "setup": 0.012, "judge": 0.0024},
+        "outside_trials_s": 0.0,
+    }
+    first, second = time_by_part(stats).split("\n")
+    assert first.startswith("time by part (s, summed over workers): physics 0.0 (56%)")
+    assert second == (
+        "per simulated step of 4.17 ms (us): physics 200, controller 100, setup 50, "
+        "all 360 (20x real time leaves 208)"
+    )
+    assert "\n" not in time_by_part({**stats, "sim_s": 0.0})

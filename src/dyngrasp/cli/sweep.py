@@ -179,15 +179,28 @@ def process_age_s() -> float | None:
 
 
 def time_by_part(stats: dict) -> str:
-    """One line: where the trials' wall time went, by part, summed over trials (s and %
-    of the workers' time), with the time the workers spent outside trials."""
+    """Where the trials' wall time went, by part, summed over trials (s and % of the
+    workers' time), with the time the workers spent outside trials; and a second line,
+    the three largest parts and the whole per simulated physics step (us), beside what
+    20x real time leaves for a step."""
     parts = dict(stats["parts_s"])
     if stats.get("outside_trials_s") is not None:
         parts["outside trials"] = stats["outside_trials_s"]
     total = sum(parts.values()) or 1.0
     shown = sorted(parts.items(), key=lambda kv: -kv[1])
-    return "time by part (s, summed over workers): " + ", ".join(
+    line = "time by part (s, summed over workers): " + ", ".join(
         f"{k} {v:.1f} ({100 * v / total:.0f}%)" for k, v in shown
+    )
+    from dyngrasp.sim.world import TIME_STEP
+
+    steps = (stats.get("sim_s") or 0.0) / TIME_STEP
+    if steps <= 0:
+        return line
+    per_step = {k: 1e6 * v / steps for k, v in shown[:3]}
+    return line + (
+        f"\nper simulated step of {1e3 * TIME_STEP:.2f} ms (us): "
+        + ", ".join(f"{k} {v:.0f}" for k, v in per_step.items())
+        + f", all {1e6 * total / steps:.0f} (20x real time leaves {1e6 * TIME_STEP / 20:.0f})"
     )
 
 
