@@ -70,6 +70,7 @@ def test_the_commands():
         ("bench", "reachability"),
         ("bench", "motion-aware"),
         ("report",),
+        ("compare",),
         ("build", "all"),
         ("build", "grasps"),
         ("build", "reachability"),
@@ -454,6 +455,10 @@ def _fake_work(monkeypatch) -> dict:
     monkeypatch.setattr(qbuild, "build_motion_aware", lambda r, o, **kw: {"n": 1})
     monkeypatch.setattr(lstm, "build_predictor", lambda quick: {"configs": []})
     monkeypatch.setattr(report, "write_report", lambda db, out: ({"dyngrasp": {}}, []))
+    row = {"robot": "ur5", "scenario": "linear", "object": "cube", "method": "rm", "seed": 1}
+    row |= {"success": True, "failure_reason": None, "grasp_time_s": 5.0}
+    row |= {"sim_time_s": 9.0, "wall_s": 1.0}
+    monkeypatch.setattr(report, "load_rows", lambda db: [row])
     monkeypatch.setattr(rplot, "plot_reachability", lambda robot, png: None)
     _no_sweep(monkeypatch)
     import dyngrasp.grasps.build as gb
@@ -507,6 +512,7 @@ def _json_argv(tmp_path) -> dict[tuple[str, ...], list[str]]:
         ("bench", "reachability"): ["bench", "reachability", "--robot", "mico"],
         ("bench", "motion-aware"): ["bench", "motion-aware", "--robot", "ur5"],
         ("report",): ["report", "--db", f"{t}/r.sqlite", "--out", f"{t}/rep"],
+        ("compare",): ["compare", "--old", f"{t}/r.sqlite", "--new", f"{t}/r2.sqlite"],
         ("build", "all"): ["build", "all", "--robot", "ur5", "--object", "cube"],  # all shipped
         ("build", "grasps"): ["build", "grasps", "--robot", "ur5", "--object", "cube"],
         ("build", "reachability"): ["build", "reachability", "--robot", "ur5"],

@@ -21,7 +21,10 @@ rise during the lift and the hold (z motion).
 For diagnosis, ``fixed``: 10 database grasps drawn at random once per trial and kept, a
 filter as arbitrary as the baseline's but stable; ``motion-swapped`` and ``rm-swapped``:
 ``motion`` and ``rm`` with the motion-aware network given each grasp and its pre-grasp
-in each other's place, the original code's run-time mistake, to measure what it did.
+in each other's place, the original code's run-time mistake, to measure what it did;
+``rm-ahead``: ``rm`` whose horizon stays 1 s once the hand is within 0.1 m of the
+pre-grasp (the paper's rule says 0 s there), to measure what tracking the object's
+present position costs an arm that arrives about a second after it plans.
 
 And ``simple``: the small geometric grasp set, every grasp tried each cycle (no ranking),
 the first end-to-end method, kept for tests and comparison.
@@ -153,6 +156,12 @@ METHODS: dict[str, Method] = {
             "rm with grasp and pre-grasp swapped in the motion-aware network's input, as "
             "the original's run time did (diagnosis)",
             ranking="rm-swapped",
+        ),
+        Method(
+            "rm-ahead",
+            "rm aiming 1 s ahead also once the hand is within 0.1 m of the pre-grasp "
+            "(the 2/1/0 s rule made 2/1/1; diagnosis)",
+            controller=(("horizon_near_s", 1.0),),
         ),
         Method(
             "fixed",
