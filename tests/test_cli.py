@@ -14,7 +14,7 @@ import json
 import pytest
 
 from dyngrasp.cli import build_parser, main
-from dyngrasp.cli.common import MAX_COUNT, missing_artifacts, robots_arg
+from dyngrasp.cli.common import MAX_COUNT, literal_help, missing_artifacts, robots_arg
 from dyngrasp.motions import read_tasks, sample_task
 from dyngrasp.objects import object_names
 from dyngrasp.options import METHOD, OPTIONS, option
@@ -236,7 +236,32 @@ def test_trial_option_flags_are_the_declarations(command):
     flags = _flags(COMMANDS[command])
     for o in OPTIONS:
         a = flags[o.cli_flag]
-        assert (a.dest, a.default, a.help, a.type) == (o.name, None, o.describe(), o.parse)
+        assert (a.dest, a.default, a.help, a.type) == (
+            o.name,
+            None,
+            literal_help(o.describe()),
+            o.parse,
+        )
+
+
+@pytest.mark.parametrize("words", sorted(COMMANDS), ids=" ".join)
+def test_every_command_prints_its_help(words):
+    """``--help`` of every command formats: a help text with a literal ``%`` (the
+    target ride's "3-8%") once made argparse raise instead of printing."""
+    p = COMMANDS[words]
+    text = p.format_help()
+    assert p.prog in text
+    for a in p._actions:
+        if a.help and a.option_strings:
+            assert a.option_strings[-1] in text
+
+
+def test_an_option_help_with_a_percent_prints_as_written():
+    o = option("target_ride")
+    assert "%" in o.describe()
+    p = COMMANDS[("run",)]
+    action = _flags(p)[o.cli_flag]
+    assert p._get_formatter()._expand_help(action) == o.describe()
     assert not {f for f in flags if f.startswith("--pose") or f.startswith("--clock")} - {
         o.cli_flag for o in OPTIONS
     }
@@ -258,7 +283,32 @@ def test_method_flag_and_help_come_from_the_registries():
 def test_tasks_sampling_flags_are_the_options(name):
     o = option(name)
     a = _flags(COMMANDS[("tasks",)])[o.cli_flag]
-    assert (a.dest, a.default, a.help, a.type) == (o.name, None, o.describe(), o.parse)
+    assert (a.dest, a.default, a.help, a.type) == (
+        o.name,
+        None,
+        literal_help(o.describe()),
+        o.parse,
+    )
+
+
+@pytest.mark.parametrize("words", sorted(COMMANDS), ids=" ".join)
+def test_every_command_prints_its_help(words):
+    """``--help`` of every command formats: a help text with a literal ``%`` (the
+    target ride's "3-8%") once made argparse raise instead of printing."""
+    p = COMMANDS[words]
+    text = p.format_help()
+    assert p.prog in text
+    for a in p._actions:
+        if a.help and a.option_strings:
+            assert a.option_strings[-1] in text
+
+
+def test_an_option_help_with_a_percent_prints_as_written():
+    o = option("target_ride")
+    assert "%" in o.describe()
+    p = COMMANDS[("run",)]
+    action = _flags(p)[o.cli_flag]
+    assert p._get_formatter()._expand_help(action) == o.describe()
 
 
 @pytest.mark.parametrize(

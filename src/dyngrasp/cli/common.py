@@ -147,8 +147,14 @@ def add_option(p: argparse.ArgumentParser, o: Option, default: Any = None) -> No
         type=o.parse,
         default=default,
         metavar=o.cli_flag.removeprefix("--").upper().replace("-", "_"),
-        help=o.describe(),
+        help=literal_help(o.describe()),
     )
+
+
+def literal_help(text: str) -> str:
+    """``text`` as an argparse help string that prints as written: argparse expands
+    ``%(name)s`` in help, so a literal ``%`` is doubled."""
+    return text.replace("%", "%%")
 
 
 def add_trial_options(p: argparse.ArgumentParser, method: bool = True) -> None:
