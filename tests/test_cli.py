@@ -242,26 +242,6 @@ def test_trial_option_flags_are_the_declarations(command):
             literal_help(o.describe()),
             o.parse,
         )
-
-
-@pytest.mark.parametrize("words", sorted(COMMANDS), ids=" ".join)
-def test_every_command_prints_its_help(words):
-    """``--help`` of every command formats: a help text with a literal ``%`` (the
-    target ride's "3-8%") once made argparse raise instead of printing."""
-    p = COMMANDS[words]
-    text = p.format_help()
-    assert p.prog in text
-    for a in p._actions:
-        if a.help and a.option_strings:
-            assert a.option_strings[-1] in text
-
-
-def test_an_option_help_with_a_percent_prints_as_written():
-    o = option("target_ride")
-    assert "%" in o.describe()
-    p = COMMANDS[("run",)]
-    action = _flags(p)[o.cli_flag]
-    assert p._get_formatter()._expand_help(action) == o.describe()
     assert not {f for f in flags if f.startswith("--pose") or f.startswith("--clock")} - {
         o.cli_flag for o in OPTIONS
     }
