@@ -814,18 +814,19 @@ def test_a_cycle_without_a_reachable_grasp_plans_nothing():
 
 
 def test_the_numerical_ik_is_compiled_before_the_first_observation():
-    """A fresh process: building a Mico controller compiles (or loads) the IK kernel, so
-    no cycle pays for it."""
+    """A fresh process: building a Mico controller compiles (or loads) the IK kernels
+    (many targets, and a path), so no cycle pays for them."""
     code = (
         "from controller_fakes import FakeChecker, grasp_set, top_grasp\n"
         "from dyngrasp.robots import ik_compiled, get_robot\n"
         "from dyngrasp.prediction import make_predictor\n"
         "from dyngrasp.pipeline.controller import DynamicGraspController\n"
-        "before = len(ik_compiled.solve_batch.signatures)\n"
+        "kernels = (ik_compiled.solve_batch, ik_compiled.solve_path)\n"
+        "before = min(len(k.signatures) for k in kernels)\n"
         "mico = get_robot('mico')\n"
         "DynamicGraspController(mico, grasp_set(mico, [top_grasp()]), make_predictor('none'),"
         " FakeChecker(mico), 'cube', -0.025)\n"
-        "print(before, len(ik_compiled.solve_batch.signatures))\n"
+        "print(before, min(len(k.signatures) for k in kernels))\n"
     )
     tests = Path(__file__).parent
     out = subprocess.run(

@@ -20,6 +20,7 @@ from dyngrasp.robots import (
     robot_info,
     robot_names,
     solve_ik,
+    solve_ik_path,
     write_urdf,
 )
 from dyngrasp.robots.kinematics import chain
@@ -235,6 +236,57 @@ def test_numeric_ik_warm_start_and_random_fallback(specs):
     assert len(blocked[1]) == 0
 
 
+def _path(spec, seed: int, n: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth joint path (n, dof) from a random configuration and its TCP poses."""
+    q0 = random_q(spec, 1, seed)[0]
+    step = np.random.default_rng(seed).normal(scale=0.02, size=spec.dof)
+    qs = np.clip(q0 + np.arange(1, n + 1)[:, None] * step, spec.lower, spec.upper)
+    return q0, qs
+
+
+@pytest.mark.parametrize("name", ("ur5", "mico"))
+def test_ik_path_follows_the_path_it_was_made_from(specs, name):
+    """Each waypoint's solution is the one nearest the previous configuration: along a
+    smooth joint path, the path itself (numerical IK to its tolerance)."""
+    spec = specs[name]
+    for seed in range(3):
+        q0, qs = _path(spec, seed)
+        poses = fk(spec, qs)
+        got = solve_ik_path(spec, poses, q0, max_jump_rad=0.5)
+        assert got is not None
+        reached = fk(spec, got)
+        assert np.linalg.norm(reached[:, :3, 3] - poses[:, :3, 3], axis=1).max() < 1e-4
+        assert rotation_error(reached, poses).max() < 1e-3
+        np.testing.assert_allclose(got, qs, atol=1e-6 if spec.ur_dh is not None else 2e-3)
+
+
+def test_ik_path_matches_waypoint_by_waypoint_ik(specs):
+    """The compiled path equals solving each waypoint alone from the previous solution
+    (no random seeds) and shifting it to the equivalent nearest that solution."""
+    spec = specs["mico"]
+    q0, qs = _path(spec, 4, n=20)
+    poses = fk(spec, qs)
+    ref, q = [], q0
+    for pose in poses:
+        (sol,) = solve_ik(spec, pose[None], seeds=q[None], n_random_seeds=0)
+        q = nearest_equivalent(spec, sol[0], q)
+        ref.append(q)
+    np.testing.assert_allclose(solve_ik_path(spec, poses, q0, 0.5), np.array(ref), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ("ur5", "mico"))
+def test_ik_path_fails_at_an_unreachable_waypoint_or_a_jump(specs, name):
+    spec = specs[name]
+    q0, qs = _path(spec, 5)
+    poses = fk(spec, qs)
+    far = poses.copy()
+    far[6, :3, 3] *= 5.0  # out of reach
+    assert solve_ik_path(spec, far, q0, max_jump_rad=0.5) is None
+    biggest = np.linalg.norm(np.diff(np.vstack([q0, qs]), axis=0), axis=1).max()
+    assert solve_ik_path(spec, poses, q0, max_jump_rad=0.5 * biggest) is None
+    assert solve_ik_path(spec, poses, q0, max_jump_rad=2.0 * biggest) is not None
+
+
 def test_numeric_ik_is_reproducible(specs):
     spec = specs["mico"]
     targets = fk(spec, random_q(spec, 3, 5))
@@ -439,7 +491,7 @@ def test_compiled_ik_rotation_vector_matches_scipy(angle_deg):
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         rv = np.radians(angle_deg) * axis
-        got = _rotation_vector(Rotation.from_rotvec(rv).as_matrix())
+        got = _rotation_vector(Rotation.from_rotvec(rv).as_matrix(), np.empty(3))
         if angle_deg == 180.0:  # axis and its opposite are the same rotation
             assert min(np.abs(got - rv).max(), np.abs(got + rv).max()) < 1e-9
         else:

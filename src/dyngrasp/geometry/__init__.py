@@ -137,20 +137,21 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def quat_slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    """Unit xyzw quaternion a fraction ``s`` of the way from ``a`` to ``b`` along the
-    shorter great arc (constant angular speed in ``s``)."""
+def quat_slerp(a: np.ndarray, b: np.ndarray, s: float | np.ndarray) -> np.ndarray:
+    """Unit xyzw quaternion(s) a fraction ``s`` (a float, or (N,) fractions: (N, 4)) of the
+    way from ``a`` to ``b`` along the shorter great arc (constant angular speed in ``s``)."""
     a = np.asarray(a, float)
     b = np.asarray(b, float)
+    frac = np.asarray(s, float)[..., None]
     dot = float(a @ b)
     if dot < 0.0:
         b, dot = -b, -dot
     if dot > 1.0 - 1e-12:
-        q = a + s * (b - a)
+        q = a + frac * (b - a)
     else:
         theta = np.arccos(dot)
-        q = (np.sin((1.0 - s) * theta) * a + np.sin(s * theta) * b) / np.sin(theta)
-    return q / np.linalg.norm(q)
+        q = (np.sin((1.0 - frac) * theta) * a + np.sin(frac * theta) * b) / np.sin(theta)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
 def yaw_quat(yaw: np.ndarray | float) -> np.ndarray:

@@ -52,7 +52,7 @@ from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.prediction import Predictor
-from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik
+from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik, solve_ik_path
 
 #: The original code's closing time (s) in its final approach: the hand closes over
 #: 0.2 s while following the object (the paper's t'' = 0.1 s).
@@ -242,9 +242,10 @@ class DynamicGraspController:
             scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
         )
         # Compile (or load from numba's cache) the numerical IK now, before the first
-        # observation, not inside the first cycle; its own generator, so the trial's is
-        # untouched.
-        solve_ik(robot, fk(robot, robot.home)[None], seeds=robot.home[None], n_random_seeds=0)
+        # observation, not inside a cycle; its own generator, so the trial's is untouched.
+        home = fk(robot, robot.home)[None]
+        solve_ik(robot, home, seeds=robot.home[None], n_random_seeds=0)
+        solve_ik_path(robot, home, robot.home, self.cfg.max_waypoint_jump_rad)
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
@@ -255,6 +256,13 @@ class DynamicGraspController:
     def pose_at(self, t: float) -> Pose:
         """The predicted object pose at absolute time ``t``."""
         return self.predictor.predict(max(0.0, t - self.predictor.last_time))
+
+    def object_matrices_at(self, times: np.ndarray) -> np.ndarray:
+        """The predicted object poses at absolute times ``times`` (s) as transforms
+        (N, 4, 4), in one prediction."""
+        horizons = np.maximum(0.0, np.asarray(times, float) - self.predictor.last_time)
+        rows = self.predictor.predict_many(horizons)
+        return make_transform(quat_to_matrix(rows[:, 3:]), rows[:, :3])
 
     def poses_at(self, times: np.ndarray) -> list[Pose]:
         """The predicted object poses at absolute times ``times`` (s), in one prediction
@@ -663,27 +671,27 @@ class DynamicGraspController:
         # Waypoints are planned in the object's predicted moving frame: first align with
         # the pre-grasp, then advance along the approach axis to the grasp.
         start_rel = invert_transform(self.pose_at(t_start).matrix()) @ start
-        times, poses = [0.0], [start]
         n_app = max(4, int(np.ceil((t_arrive - t_start) / cfg.waypoint_dt_s)))
-        for k in range(1, n_app + 1):
-            s = k / n_app
-            if s <= cfg.align_fraction:
-                rel = _interpolate_pose(start_rel, pregrasp, s / cfg.align_fraction)
-            else:
-                f = (s - cfg.align_fraction) / (1.0 - cfg.align_fraction)
-                rel = _interpolate_pose(pregrasp, grasp, f)
-            tk = t_start + s * (t_arrive - t_start)
-            times.append(tk - t_start)
-            poses.append(self.pose_at(tk).matrix() @ rel)
         n_follow = max(1, int(np.ceil(follow / cfg.waypoint_dt_s)))
-        for k in range(1, n_follow + 1):
-            tk = t_arrive + follow * k / n_follow
-            times.append(tk - t_start)
-            poses.append(self.pose_at(tk).matrix() @ grasp)
+        s = np.arange(1, n_app + 1) / n_app
+        align = s <= cfg.align_fraction
+        rel = np.empty((n_app + n_follow, 4, 4))
+        rel[:n_app][align] = _interpolate_poses(start_rel, pregrasp, s[align] / cfg.align_fraction)
+        advance = (s[~align] - cfg.align_fraction) / (1.0 - cfg.align_fraction)
+        rel[:n_app][~align] = _interpolate_poses(pregrasp, grasp, advance)
+        rel[n_app:] = grasp
+        t_way = np.concatenate(
+            [
+                t_start + s * (t_arrive - t_start),
+                t_arrive + follow * np.arange(1, n_follow + 1) / n_follow,
+            ]
+        )
+        poses = list(self.object_matrices_at(t_way) @ rel)
+        times = [0.0, *(t_way - t_start)]
         lift_times, lift_poses = self._lift_poses(poses[-1])
         times += list(times[-1] + np.array(lift_times))
         poses += lift_poses
-        qs = self._cartesian_ik(q0, np.array(poses[1:]))
+        qs = self._cartesian_ik(q0, np.array(poses))
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
         self.clock.charge("plan", time.perf_counter() - t_plan)
         if qs is None:
@@ -696,32 +704,12 @@ class DynamicGraspController:
     def _cartesian_ik(
         self, q0: np.ndarray, poses: np.ndarray, max_jump_rad: float | None = None
     ) -> np.ndarray | None:
-        """IK along a Cartesian path, each waypoint's solution nearest the previous one,
-        None where one has no solution or its solution is more than ``max_jump_rad``
-        (default ``max_waypoint_jump_rad``) from the previous one on some joint.
-        Closed-form IK (UR arms) solves every waypoint in one batch, as its solutions do
-        not depend on the seed; numerical IK goes waypoint by waypoint, warm-started from
-        the previous solution."""
-        batch = (
-            solve_ik(self.robot, poses, seeds=q0[None]) if self.robot.ur_dh is not None else None
-        )
-        out = []
-        q = q0
-        for k, pose in enumerate(poses):
-            if batch is not None:
-                s = batch[k]
-            else:
-                (s,) = solve_ik(
-                    self.robot, pose[None], seeds=q[None], rng=self.rng, n_random_seeds=0
-                )
-            if len(s) == 0:
-                return None
-            q_next = self._nearest_first(s, q)[0]
-            if joint_distance(q_next, q) > (max_jump_rad or self.cfg.max_waypoint_jump_rad):
-                return None
-            out.append(q_next)
-            q = q_next
-        return np.array(out)
+        """IK along a Cartesian path (:func:`~dyngrasp.robots.solve_ik_path`), each
+        waypoint's solution nearest the previous one; None where one has no solution or
+        its solution is more than ``max_jump_rad`` (default ``max_waypoint_jump_rad``)
+        from the previous one."""
+        jump = self.cfg.max_waypoint_jump_rad if max_jump_rad is None else max_jump_rad
+        return solve_ik_path(self.robot, poses, q0, jump)
 
 
 def _joint_linear(t0: float, times: np.ndarray, q: np.ndarray) -> JointTrajectory:
@@ -737,7 +725,9 @@ def _joint_linear(t0: float, times: np.ndarray, q: np.ndarray) -> JointTrajector
     return JointTrajectory(t0, dt, pos, vel)
 
 
-def _interpolate_pose(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    """Pose between ``a`` and ``b`` at fraction ``s``: linear position, slerp rotation."""
+def _interpolate_poses(a: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Poses (N, 4, 4) between ``a`` and ``b`` at fractions ``s`` (N,): linear position,
+    slerp rotation."""
     q = quat_slerp(matrix_to_quat(a[:3, :3]), matrix_to_quat(b[:3, :3]), s)
-    return make_transform(quat_to_matrix(q), (1 - s) * a[:3, 3] + s * b[:3, 3])
+    position = (1 - s)[:, None] * a[:3, 3] + s[:, None] * b[:3, 3]
+    return make_transform(quat_to_matrix(q), position)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 EXECUTION_DT = 1.0 / 240.0
 
@@ -58,8 +59,6 @@ class JointTrajectory:
         """Piecewise-cubic (C1) interpolation through waypoints ``q`` (K, dof) at ``times``
         (K,) relative to ``t0``, with velocities from the waypoint differences and zero at
         the end."""
-        from scipy.interpolate import CubicHermiteSpline
-
         times = np.asarray(times, float)
         q = np.asarray(q, float)
         v = np.gradient(q, times, axis=0) if len(times) > 1 else np.zeros_like(q)

@@ -9,7 +9,7 @@ once; :func:`solve_ik` returns every IK solution of many TCP targets.
 """
 
 from dyngrasp.robots.from_urdf import robot_from_urdf
-from dyngrasp.robots.ik import nearest_equivalent, solve_ik
+from dyngrasp.robots.ik import nearest_equivalent, solve_ik, solve_ik_path
 from dyngrasp.robots.kinematics import fk, jacobian, link_frames
 from dyngrasp.robots.registry import (
     builtin_robot_names,
@@ -32,5 +32,6 @@ __all__ = [
     "robot_info",
     "robot_names",
     "solve_ik",
+    "solve_ik_path",
     "write_urdf",
 ]

@@ -6,16 +6,24 @@ joint limits but are not checked for collisions. :func:`solve_ik` is the one ent
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from dyngrasp.geometry import invert_transform, matrix_to_quat, wrap_angle
 from dyngrasp.robots.kinematics import chain, fk
 from dyngrasp.robots.spec import RobotSpec
 
-__all__ = ["nearest_equivalent", "solve_ik", "ur_ik", "ur_ik_candidates"]
+__all__ = ["nearest_equivalent", "solve_ik", "solve_ik_path", "ur_ik", "ur_ik_candidates"]
 
 POSITION_TOL_M = 1e-4
 ORIENTATION_TOL_RAD = 1e-3
+#: Damped least squares (:func:`dls_ik`): iteration cap, damping, step cap (rad) and the
+#: iterations without a 10 % fall of the error after which a problem stops.
+DLS_MAX_ITERS = 200
+DLS_DAMPING = 0.01
+DLS_MAX_STEP_RAD = 1.0
+DLS_STALL_ITERS = 20
 TWO_PI = 2.0 * np.pi
 
 
@@ -193,10 +201,10 @@ def dls_ik(
     seeds,
     pos_tol: float = POSITION_TOL_M,
     rot_tol: float = ORIENTATION_TOL_RAD,
-    max_iters: int = 200,
-    damping: float = 0.01,
-    max_step: float = 1.0,
-    stall_iters: int = 20,
+    max_iters: int = DLS_MAX_ITERS,
+    damping: float = DLS_DAMPING,
+    max_step: float = DLS_MAX_STEP_RAD,
+    stall_iters: int = DLS_STALL_ITERS,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Damped-least-squares IK from every seed to every target, all at once.
 
@@ -216,26 +224,81 @@ def dls_ik(
     seeds = seeds.reshape(-1, spec.dof) if seeds.ndim < 3 else seeds
     m, s = t.shape[0], seeds.shape[-2]
     q0 = np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof)
-    c = chain(spec)
+    settings = (float(pos_tol), float(rot_tol), int(max_iters), float(damping), float(max_step))
     q, ok = solve_batch(
         np.ascontiguousarray(np.repeat(t, s, axis=0)),
         np.ascontiguousarray(q0),
+        *_kernel_model(spec),
+        (*settings, int(stall_iters)),
+    )
+    return q.reshape(m, s, spec.dof), ok.reshape(m, s)
+
+
+_KERNEL_MODELS: weakref.WeakKeyDictionary[RobotSpec, tuple[tuple, tuple]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def _kernel_model(spec: RobotSpec) -> tuple[tuple, tuple]:
+    """The compiled kernels' arm: (terms, index, prismatic, axes, tail) of its moving
+    joints and (continuous, lower, upper), built once per spec."""
+    cached = _KERNEL_MODELS.get(spec)
+    if cached is not None:
+        return cached
+    c = chain(spec)
+    arm = (
         np.ascontiguousarray(c.moving_terms),
         np.ascontiguousarray(c.index[c.moving]),
         np.ascontiguousarray(c.prismatic[c.moving]),
         np.ascontiguousarray(c.axes[c.moving], dtype=float),
         np.ascontiguousarray(c.tail),
-        np.ascontiguousarray(spec.continuous),
-        np.ascontiguousarray(spec.lower),
-        np.ascontiguousarray(spec.upper),
-        float(pos_tol),
-        float(rot_tol),
-        int(max_iters),
-        float(damping),
-        float(max_step),
-        int(stall_iters),
     )
-    return q.reshape(m, s, spec.dof), ok.reshape(m, s)
+    limits = tuple(np.ascontiguousarray(a) for a in (spec.continuous, spec.lower, spec.upper))
+    _KERNEL_MODELS[spec] = (arm, limits)
+    return arm, limits
+
+
+def solve_ik_path(
+    spec: RobotSpec, targets, q0: np.ndarray, max_jump_rad: float
+) -> np.ndarray | None:
+    """IK along a path of TCP poses ``targets`` (M, 4, 4) in the base frame, from the
+    configuration ``q0`` (dof,): per waypoint the solution nearest the previous
+    configuration (shifted by 2 pi multiples toward it, within limits), (M, dof); None
+    where a waypoint has no solution or its solution is more than ``max_jump_rad``
+    (Euclidean, rad) from the previous configuration.
+
+    UR arms solve every waypoint in closed form in one batch (the branches do not depend
+    on a seed) and take the branch nearest the previous waypoint's; other arms run
+    :func:`dls_ik`'s iteration waypoint by waypoint, each warm-started from the previous
+    solution, in one compiled call (:func:`dyngrasp.robots.ik_compiled.solve_path`)."""
+    t = _targets(targets)
+    q0 = np.asarray(q0, dtype=float).reshape(spec.dof)
+    if spec.ur_dh is None:
+        from dyngrasp.robots.ik_compiled import solve_path
+
+        settings = (
+            POSITION_TOL_M,
+            ORIENTATION_TOL_RAD,
+            DLS_MAX_ITERS,
+            DLS_DAMPING,
+            DLS_MAX_STEP_RAD,
+            DLS_STALL_ITERS,
+        )
+        q, solved = solve_path(
+            np.ascontiguousarray(t), q0.copy(), *_kernel_model(spec), settings, max_jump_rad
+        )
+        return q if solved == len(t) else None
+    out, q = [], q0
+    for sols in ur_ik(spec, t, reference=q0):
+        if len(sols) == 0:
+            return None
+        shifted = nearest_equivalent(spec, sols, q)
+        q_next = shifted[np.argmin(np.linalg.norm(shifted - q, axis=-1))]
+        if np.linalg.norm(q_next - q) > max_jump_rad:
+            return None
+        out.append(q_next)
+        q = q_next
+    return np.array(out)
 
 
 def _per_target_seeds(spec: RobotSpec, m: int, seeds, target_seeds) -> np.ndarray | None:
