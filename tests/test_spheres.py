@@ -219,3 +219,56 @@ def test_free_moving_agrees_with_placing_and_checking_one_at_a_time(robot, kind)
         np.testing.assert_array_equal(batched, single)
         assert 0 < batched.sum() < n  # the case has both verdicts
     scene.close()
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+def test_a_released_scene_answers_the_next_task_as_a_fresh_one(robot):
+    """A scene given back after an obstacles task (target placed, pad moved) and taken
+    for a slab task gives the same verdicts as a scene built for the slab task, on
+    random configurations with the target and pad on the slab's path."""
+    from dyngrasp.motions import ConveyorMotion, sample_tasks, slab_pose
+    from dyngrasp.planning import scene as scene_mod
+
+    spec = get_robot(robot)
+    first = sample_tasks(robot, "obstacles", ["mustard_bottle"], 1, 3)[0]
+    second = sample_tasks(robot, "slab", ["sugar_box"], 1, 4)[0]
+    used = scene_mod.scene_for_task(first, spec)
+    used.set_target("mustard_bottle", Pose((0.4, 0.1, 0.1)))
+    used.set_pad(np.array([0.4, 0.1, 0.0]))
+    scene_mod.release_scene(used)
+    reused = scene_mod.scene_for_task(second, get_robot(robot))
+    fresh = scene_mod.PlanningScene(spec)
+    try:
+        assert reused is used and reused.checks == 0 and len(reused.statics) == 1
+        fresh.add_box(*slab_pose(second))
+        rng = np.random.default_rng(5)
+        q = rng.uniform(spec.lower, spec.upper, size=(300, spec.dof))
+        motion = ConveyorMotion(second)
+        for t in (0.2, 0.6):
+            pad = motion.position(np.array([t * motion.duration]))[0]
+            pose = Pose(tuple(pad + [0.0, 0.0, 0.08]), tuple(yaw_quat(0.3)))
+            for s in (reused, fresh):
+                s.set_target("sugar_box", pose)
+                s.set_pad(pad)
+            np.testing.assert_array_equal(reused.free(q), fresh.free(q))
+            np.testing.assert_array_equal(
+                reused.free(q, ignore_target=True), fresh.free(q, ignore_target=True)
+            )
+    finally:
+        fresh.close()
+        scene_mod.release_scene(reused)
+
+
+def test_released_scenes_are_kept_one_per_robot_model(tmp_path):
+    from dyngrasp.motions import sample_tasks
+    from dyngrasp.planning import scene as scene_mod
+
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    a = scene_mod.scene_for_task(task, get_robot("ur5"))
+    b = scene_mod.scene_for_task(task, get_robot("ur5"))
+    assert a is not b
+    scene_mod.release_scene(a)
+    scene_mod.release_scene(b)  # the second of one model replaces the first, closed
+    assert scene_mod.scene_for_task(task, get_robot("ur5")) is b
+    assert scene_mod.scene_for_task(task, get_robot("mico")) is not b
+    assert len(scene_mod._CLEARED) <= scene_mod.MAX_CLEARED_SCENES

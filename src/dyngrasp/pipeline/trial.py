@@ -41,7 +41,7 @@ from dyngrasp.pipeline.controller import (
 )
 from dyngrasp.pipeline.methods import Method, get_method
 from dyngrasp.pipeline.result import TrialResult
-from dyngrasp.planning.scene import scene_for_task
+from dyngrasp.planning.scene import release_scene, scene_for_task
 from dyngrasp.planning.trajectory import JointTrajectory
 from dyngrasp.prediction.factory import predictor_for_sensor
 from dyngrasp.robots import fk, get_robot
@@ -150,7 +150,7 @@ def run_trial(
         t_close = time.perf_counter()
         if recorder is not None:
             recorder.close()
-        scene.close()
+        release_scene(scene)
         world.close()
         parts["teardown"] = time.perf_counter() - t_close
     parts["physics"] = world.physics_s

@@ -28,6 +28,7 @@ colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 from __future__ import annotations
 
 import gc
+from dataclasses import fields
 
 import numpy as np
 
@@ -477,18 +478,59 @@ class PlanningScene(CollisionChecker):
         self.checks += checked
         return bool(ok), int(checked)
 
+    def clear(self) -> None:
+        """Back to the scene as built: no obstacle, slab or target, the pad away, no
+        check counted."""
+        for body in self.statics:
+            p.removeBody(body, physicsClientId=self.client)
+            self._grown.discard(body)
+        self.statics = []
+        self._world.remove(_STATIC)
+        if self.target is not None:
+            p.removeBody(self.target, physicsClientId=self.client)
+        self.target, self._target_name = None, None
+        self._world.remove(_TARGET)
+        self.set_pad(None)
+        self.checks = 0
+
     def close(self) -> None:
         compiled.unregister_exact(self._exact_key)
         p.disconnect(self.client)
 
 
+#: Cleared scenes (:meth:`PlanningScene.clear`), one per robot model
+#: (:func:`_scene_key`), for this process's next trial (:func:`scene_for_task`,
+#: :func:`release_scene`): building one connects a PyBullet client, loads the arm and
+#: learns its allowed contacts and sphere filter, about 30 ms, against 1 ms to reuse.
+_CLEARED: dict[tuple, PlanningScene] = {}
+#: Robot models whose cleared scene is kept at once; the least recently released goes.
+MAX_CLEARED_SCENES = 4
+
+
+def _scene_key(robot: RobotSpec) -> tuple:
+    """The robot model a scene was built from: every field of its spec (arrays by their
+    bytes) and its URDF file as it is now (size, modification time), so an edited or
+    another model is built afresh."""
+    parts: list[object] = []
+    for f in fields(robot):
+        v = getattr(robot, f.name)
+        if isinstance(v, np.ndarray):
+            v = v.tobytes()
+        elif isinstance(v, tuple) and any(isinstance(x, np.ndarray) for x in v):
+            v = b"".join(np.asarray(x, float).tobytes() for x in v)
+        parts.append(v if isinstance(v, bytes) else repr(v))
+    stat = robot.urdf_path.stat()
+    return (*parts, stat.st_size, stat.st_mtime_ns)
+
+
 def scene_for_task(task, robot: RobotSpec, slab_width_m: float | None = None) -> PlanningScene:
     """The planning scene of a task (a :class:`dyngrasp.motions.Task`): its obstacles
     standing on the floor and its slab (``slab_width_m`` across, m; None: the default of
-    :func:`~dyngrasp.motions.slab_pose`); the target and pad are placed per query."""
+    :func:`~dyngrasp.motions.slab_pose`); the target and pad are placed per query. A
+    scene given back with :func:`release_scene` is reused (cleared) rather than built."""
     from dyngrasp.motions import slab_pose
 
-    scene = PlanningScene(robot, object_kind="primitive")
+    scene = _CLEARED.pop(_scene_key(robot), None) or PlanningScene(robot, object_kind="primitive")
     for o in task.obstacles:
         m = object_model(o.object, "primitive")
         pose = list(o.pose)
@@ -497,3 +539,16 @@ def scene_for_task(task, robot: RobotSpec, slab_width_m: float | None = None) ->
     if task.slab:
         scene.add_box(*(slab_pose(task) if slab_width_m is None else slab_pose(task, slab_width_m)))
     return scene
+
+
+def release_scene(scene: PlanningScene) -> None:
+    """Give back a scene of :func:`scene_for_task` that nothing uses any more: cleared,
+    it serves this process's next task of the same robot."""
+    key = _scene_key(scene.robot)
+    kept = _CLEARED.pop(key, None)
+    if kept is not None:
+        kept.close()
+    scene.clear()
+    _CLEARED[key] = scene
+    while len(_CLEARED) > MAX_CLEARED_SCENES:
+        _CLEARED.pop(next(iter(_CLEARED))).close()
