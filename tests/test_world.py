@@ -84,3 +84,11 @@ def test_gripper_opens_to_its_stroke_and_closes(ur5):
         # The TCP is the robot's FK of the simulated arm (base at the world origin).
         arm, _ = w.arm_state()
         np.testing.assert_allclose(w.tcp_pose().matrix(), fk(ur5, arm), atol=1e-6)
+
+
+@pytest.mark.parametrize("iterations", [30, 150])
+def test_the_solver_runs_at_most_the_iterations_asked(ur5, iterations):
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    with World(task, ur5, object_kind="primitive", solver_iterations=iterations) as w:
+        params = p.getPhysicsEngineParameters(physicsClientId=w.client)
+        assert params["numSolverIterations"] == iterations

@@ -28,7 +28,7 @@ from typing import Any
 
 from dyngrasp.errors import DyngraspError
 from dyngrasp.objects.registry import MODEL_KINDS
-from dyngrasp.physical import SLAB_SIZE_M
+from dyngrasp.physical import SLAB_SIZE_M, SOLVER_ITERATIONS
 from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
 from dyngrasp.pipeline.config import (
     CANGRASP_MODES,
@@ -142,7 +142,8 @@ class Option:
         try:
             value = self.type(text)
         except ValueError:
-            raise ArgumentTypeError(f"must be a {self.type.__name__}, got {text!r}") from None
+            kind = {int: "an integer", float: "a number"}.get(self.type, self.type.__name__)
+            raise ArgumentTypeError(f"must be {kind}, got {text!r}") from None
         problem = self.problem(value)
         if problem is not None:
             raise ArgumentTypeError(problem)
@@ -377,6 +378,17 @@ OPTIONS: tuple[Option, ...] = (
         "rigidly while no other body is within 5 cm of it (its pad contact out of the "
         "solver: 3-8% faster sweeps, outcomes within noise; docs/results/target_ride)",
         choices=TARGET_RIDES,
+        protocol=False,
+    ),
+    Option(
+        "solver_iterations",
+        int,
+        SOLVER_ITERATIONS,
+        "the physics' constraint-solver iterations per step, at most (it stops earlier "
+        "once converged): fewer is faster, mostly while the hand holds the object",
+        low=1,
+        high=1000,
+        bounds_from="PyBullet needs at least one; past 1000 nothing converges further",
         protocol=False,
     ),
     Option(

@@ -22,3 +22,8 @@ PAD_MASS_KG = 0.1
 PAD_FRICTION = 1.0
 #: Largest force (N) of the constraint that drags the pad along its path.
 PAD_MAX_FORCE_N = 500.0
+
+#: Iterations of PyBullet's constraint solver per physics step (the original's 150): the
+#: grasp databases and the motion-aware data were built with it; a trial may take fewer
+#: (the ``solver_iterations`` option).
+SOLVER_ITERATIONS = 150

@@ -73,8 +73,9 @@ from dyngrasp.grasps.sampling import Candidates, sample_candidates
 from dyngrasp.jobs import ProgressView, Runner, load_npz, params_key, save_npz
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import ObjectModel, object_model
+from dyngrasp.physical import SOLVER_ITERATIONS
 from dyngrasp.robots import RobotSpec, get_robot
-from dyngrasp.sim.world import SOLVER_ITERATIONS, TIME_STEP
+from dyngrasp.sim.world import TIME_STEP
 
 DUPLICATE_M = 0.005
 DUPLICATE_RAD = float(np.deg2rad(15.0))

@@ -62,15 +62,11 @@ from dyngrasp.geometry import (
     rotation_z,
 )
 from dyngrasp.objects.models import ObjectModel, object_model
-from dyngrasp.physical import GRAVITY_MPS2, PAD_FRICTION, PAD_SIZE_M
+from dyngrasp.physical import GRAVITY_MPS2, PAD_FRICTION, PAD_SIZE_M, SOLVER_ITERATIONS
 from dyngrasp.robots import RobotSpec
 from dyngrasp.robots.urdf import cached_urdf
 from dyngrasp.sim.judge import LIFT_MIN_M
-from dyngrasp.sim.world import (
-    FINGER_FRICTION,
-    SOLVER_ITERATIONS,
-    TIME_STEP,
-)
+from dyngrasp.sim.world import FINGER_FRICTION, TIME_STEP
 
 APPROACH_SPEED_MPS = 0.25
 #: Extra time (s) given to the close beyond a full close at finger speed.

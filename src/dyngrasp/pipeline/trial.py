@@ -125,6 +125,7 @@ def run_trial(
         gui=gui,
         slab_width_m=opts.slab_width_m,
         target_ride=opts.target_ride,
+        solver_iterations=opts.solver_iterations,
     )
     scene = scene_for_task(task, robot, opts.slab_width_m)
     recorder = None

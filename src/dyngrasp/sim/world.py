@@ -40,6 +40,7 @@ from dyngrasp.physical import (
     PAD_MAX_FORCE_N,
     PAD_SIZE_M,
     SLAB_SIZE_M,
+    SOLVER_ITERATIONS,
 )
 from dyngrasp.robots import RobotSpec
 from dyngrasp.sim.ride import KinematicRide
@@ -47,9 +48,8 @@ from dyngrasp.sim.ride import KinematicRide
 TIME_STEP = 1.0 / 240.0
 #: Physics steps of the pad's path evaluated at once (10 s).
 PAD_PATH_BLOCK = 2400
-SOLVER_ITERATIONS = 150
-#: The trial's solver stops iterating once its residual is below this, else after
-#: ``SOLVER_ITERATIONS`` (PyBullet's default, 1e-7, is rarely reached with the pad's
+#: The trial's solver stops iterating once its residual is below this, else after its
+#: iterations (``solver_iterations``; PyBullet's default, 1e-7, is rarely reached with the pad's
 #: constraint and the arm's motors: the step measured 205 against 318 us at 1e-5 on 18
 #: trials). The floating-gripper worlds of the grasp database and the motion-aware data
 #: keep PyBullet's default.
@@ -84,12 +84,14 @@ class World:
         gui: bool = False,
         slab_width_m: float = SLAB_SIZE_M[1],
         target_ride: str = TARGET_RIDES[0],
+        solver_iterations: int = SOLVER_ITERATIONS,
     ) -> None:
         """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
         says clearly where no display exists) instead of headless. ``slab_width_m``: the
         top slab's width across the path (m). ``target_ride``: "contact", the target
         on the pad by friction throughout, or "kinematic", carried rigidly on the pad
-        while nothing else is near (:mod:`dyngrasp.sim.ride`)."""
+        while nothing else is near (:mod:`dyngrasp.sim.ride`). ``solver_iterations``: of
+        the constraint solver per step, at most."""
         if target_ride not in TARGET_RIDES:
             raise ValueError(f"target_ride {target_ride!r}: choose one of {TARGET_RIDES}")
         self.task = task
@@ -112,7 +114,7 @@ class World:
         p.setTimeStep(TIME_STEP, physicsClientId=c)
         p.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=c)
         p.setPhysicsEngineParameter(
-            numSolverIterations=SOLVER_ITERATIONS,
+            numSolverIterations=int(solver_iterations),
             solverResidualThreshold=SOLVER_RESIDUAL_THRESHOLD,
             enableConeFriction=1,
             physicsClientId=c,
