@@ -385,7 +385,9 @@ OPTIONS: tuple[Option, ...] = (
         int,
         SOLVER_ITERATIONS,
         "the physics' constraint-solver iterations per step, at most (it stops earlier "
-        "once converged): fewer is faster, mostly while the hand holds the object",
+        "once converged): fewer is faster, mostly while the hand holds the object, and "
+        "loses held objects to slip (50: 10 trials gained, 31 lost of 373 paired; "
+        "docs/results/speed_0.10)",
         low=1,
         high=1000,
         bounds_from="PyBullet needs at least one; past 1000 nothing converges further",
