@@ -84,6 +84,20 @@ def test_sweep_resumes_and_reports(tmp_path):
         assert (tmp_path / "rep" / f).stat().st_size > 0
 
 
+def test_a_sweep_into_rows_of_another_version_is_refused_and_changes_nothing(tmp_path):
+    db = tmp_path / "r.sqlite"
+    grid = build_grid(["ur5"], ["linear"], ["simple"], ["cube"], 2, OPTS)
+    run_sweep(grid[:1], str(db), workers=1, quiet=True)
+    with sqlite3.connect(db) as c:
+        (text,) = c.execute("SELECT result FROM trials").fetchone()
+        old = {**json.loads(text), "version": "0.0.1"}
+        c.execute("UPDATE trials SET result = ?", (json.dumps(old),))
+    before = db.read_bytes()
+    with pytest.raises(DyngraspError, match=r"dyngrasp 0\.0\.1.*--db NEW\.sqlite"):
+        run_sweep(grid, str(db), workers=1, quiet=True)
+    assert db.read_bytes() == before and _rows(db) == [grid[0].tid]
+
+
 def _crashing_grid() -> list[TrialSpec]:
     """One trial that crashes inside the worker: its options are not a mapping (a spec
     the grid would never build), so the trial raises AttributeError, not bad input."""

@@ -36,6 +36,7 @@ import traceback
 from dataclasses import asdict, dataclass, field, replace
 from multiprocessing.connection import wait
 
+from dyngrasp import __version__
 from dyngrasp.bench.store import ResultStore, trial_id
 from dyngrasp.errors import DyngraspError
 from dyngrasp.motions import Task, read_tasks, sample_tasks
@@ -453,6 +454,18 @@ def _ray_init(ray, address: str | None) -> None:
         )
 
 
+def _check_one_version(store: ResultStore) -> None:
+    """DyngraspError if ``store`` holds rows another version of dyngrasp ran: a resumed
+    sweep would skip those trials and mix versions in one table."""
+    other = sorted(store.versions() - {__version__})
+    if other:
+        raise DyngraspError(
+            f"{store.path} holds trials run by dyngrasp {', '.join(other)}, and this is "
+            f"{__version__}: sweep into a new database (--db NEW.sqlite), or finish this one "
+            "with the version that began it"
+        )
+
+
 def run_sweep(
     grid: list[TrialSpec],
     db: str,
@@ -475,6 +488,7 @@ def run_sweep(
         address = check_ray_address(address)
     store = ResultStore(db)
     try:
+        _check_one_version(store)
         if rerun_failures:
             store.forget_sweep_failures(s.tid for s in grid)
         done = store.finished_ids()

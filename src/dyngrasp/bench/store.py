@@ -339,6 +339,18 @@ class ResultStore:
     def count(self) -> int:
         return self.db.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
 
+    def versions(self) -> set[str]:
+        """The dyngrasp versions that ran the stored rows (a row without one counts as
+        ``"unknown"``)."""
+        out = set()
+        for (text,) in self.db.execute("SELECT result FROM trials"):
+            try:
+                r = json.loads(text)
+            except (TypeError, ValueError, RecursionError):
+                r = None
+            out.add(str(r.get("version", "unknown")) if isinstance(r, dict) else "unknown")
+        return out
+
     def close(self) -> None:
         """Drop this process's remaining claims (trials it did not finish) and close. A
         claim that cannot be dropped (a full disk) is left: once this process is gone it
