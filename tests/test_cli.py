@@ -273,8 +273,8 @@ def test_tasks_sampling_flags_are_the_options(name):
 
 @pytest.mark.parametrize("words", sorted(COMMANDS), ids=" ".join)
 def test_every_command_prints_its_help(words):
-    """``--help`` of every command formats: a help text with a literal ``%`` (the
-    target ride's "3-8%") once made argparse raise instead of printing."""
+    """``--help`` of every command formats (a literal ``%`` in an option's help once
+    made argparse raise instead of printing)."""
     p = COMMANDS[words]
     text = p.format_help()
     assert p.prog in text
@@ -284,11 +284,14 @@ def test_every_command_prints_its_help(words):
 
 
 def test_an_option_help_with_a_percent_prints_as_written():
-    o = option("target_ride")
-    assert "%" in o.describe()
-    p = COMMANDS[("run",)]
-    action = _flags(p)[o.cli_flag]
-    assert p._get_formatter()._expand_help(action) == o.describe()
+    from dyngrasp.cli.common import add_option
+    from dyngrasp.options import Option
+
+    o = Option("share", float, 0.5, "a 5% share of the work", low=0.0, high=1.0)
+    p = argparse.ArgumentParser(prog="t")
+    add_option(p, o)
+    assert "a 5% share of the work" in " ".join(p.format_help().split())
+    assert p._get_formatter()._expand_help(_flags(p)["--share"]) == o.describe()
 
 
 @pytest.mark.parametrize(

@@ -45,7 +45,8 @@ TASK_LAYOUTS = ("all-around", "original")
 #: What knocking the target or an obstacle over does (the ``knock_over`` option).
 KNOCK_OVERS = ("stop", "continue")
 
-#: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`).
+#: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`):
+#: by friction on every step, or carried while nothing is near (the default).
 TARGET_RIDES = ("contact", "kinematic")
 
 #: What predicts the object in the sinusoid scenario (the ``sinusoid_prediction``
@@ -373,10 +374,11 @@ OPTIONS: tuple[Option, ...] = (
     Option(
         "target_ride",
         str,
-        TARGET_RIDES[0],
+        "kinematic",
         "how the target rides the pad: held by friction on every physics step, or carried "
         "rigidly while no other body is within 5 cm of it (its pad contact out of the "
-        "solver: 3-8% faster sweeps, outcomes within noise; docs/results/target_ride)",
+        "solver: faster, outcomes within noise in paired trials; docs/results/target_ride, "
+        "docs/results/speed_0.10)",
         choices=TARGET_RIDES,
         protocol=False,
     ),

@@ -90,7 +90,8 @@ class World:
         says clearly where no display exists) instead of headless. ``slab_width_m``: the
         top slab's width across the path (m). ``target_ride``: "contact", the target
         on the pad by friction throughout, or "kinematic", carried rigidly on the pad
-        while nothing else is near (:mod:`dyngrasp.sim.ride`). ``solver_iterations``: of
+        while nothing else is near (:mod:`dyngrasp.sim.ride`; a trial takes its
+        ``target_ride`` option, by default "kinematic"). ``solver_iterations``: of
         the constraint solver per step, at most."""
         if target_ride not in TARGET_RIDES:
             raise ValueError(f"target_ride {target_ride!r}: choose one of {TARGET_RIDES}")
