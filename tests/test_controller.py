@@ -815,7 +815,9 @@ def test_a_cycle_without_a_reachable_grasp_plans_nothing():
 
 def test_the_numerical_ik_is_compiled_before_the_first_observation():
     """A fresh process: building a Mico controller compiles (or loads) the IK kernels
-    (many targets, and a path), so no cycle pays for them."""
+    (many targets, and a path) for the argument types its cycles pass, so no cycle pays
+    for a compilation (a read-only seed array once made the first PICKGRASP compile
+    another signature, 0.7 s)."""
     code = (
         "from controller_fakes import FakeChecker, grasp_set, top_grasp\n"
         "from dyngrasp.robots import ik_compiled, get_robot\n"
@@ -826,13 +828,24 @@ def test_the_numerical_ik_is_compiled_before_the_first_observation():
         "mico = get_robot('mico')\n"
         "DynamicGraspController(mico, grasp_set(mico, [top_grasp()]), make_predictor('none'),"
         " FakeChecker(mico), 'cube', -0.025)\n"
-        "print(before, min(len(k.signatures) for k in kernels))\n"
+        "built = [len(k.signatures) for k in kernels]\n"
+        "import numpy as np\n"
+        "from dyngrasp.robots import fk, solve_ik\n"
+        "rng = np.random.default_rng(0)\n"
+        "targets = fk(mico, rng.uniform(mico.lower, mico.upper, size=(20, 6)))\n"
+        "warm = np.full((20, 6), np.nan)\n"
+        "warm[:5] = mico.home\n"
+        "solve_ik(mico, targets, seeds=mico.home[None], rng=rng, random_if_unsolved=True,"
+        " target_seeds=warm)\n"
+        "after = [len(k.signatures) for k in kernels]\n"
+        "print(before, min(built), int(after == built))\n"
     )
     tests = Path(__file__).parent
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=tests, capture_output=True, text=True, check=True
     ).stdout.split()
     assert out[0] == "0" and int(out[1]) >= 1
+    assert out[2] == "1", "a PICKGRASP-like call compiled another kernel signature"
 
 
 def test_prediction_sources_count_who_answered_each_tracking_cycle():

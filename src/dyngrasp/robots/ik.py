@@ -225,9 +225,11 @@ def dls_ik(
     m, s = t.shape[0], seeds.shape[-2]
     q0 = np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof)
     settings = (float(pos_tol), float(rot_tol), int(max_iters), float(damping), float(max_step))
+    # Fresh writeable C arrays: numba compiles a kernel per argument type, and a read-only
+    # view (a broadcast seed) would be another type than the arrays of a later call.
     q, ok = solve_batch(
-        np.ascontiguousarray(np.repeat(t, s, axis=0)),
-        np.ascontiguousarray(q0),
+        np.array(np.repeat(t, s, axis=0), dtype=float, order="C"),
+        np.array(q0, dtype=float, order="C"),
         *_kernel_model(spec),
         (*settings, int(stall_iters)),
     )
@@ -285,7 +287,11 @@ def solve_ik_path(
             DLS_STALL_ITERS,
         )
         q, solved = solve_path(
-            np.ascontiguousarray(t), q0.copy(), *_kernel_model(spec), settings, max_jump_rad
+            np.array(t, dtype=float, order="C"),
+            np.array(q0, dtype=float, order="C"),
+            *_kernel_model(spec),
+            settings,
+            float(max_jump_rad),
         )
         return q if solved == len(t) else None
     out, q = [], q0
