@@ -257,18 +257,22 @@ class DynamicGraspController:
         """The predicted object pose at absolute time ``t``."""
         return self.predictor.predict(max(0.0, t - self.predictor.last_time))
 
+    def _predicted_rows(self, times: np.ndarray) -> np.ndarray:
+        """The predicted object poses at absolute times ``times`` (s), rows (N, 7)
+        ``[x, y, z, qx, qy, qz, qw]``, in one prediction."""
+        horizons = np.maximum(0.0, np.asarray(times, float) - self.predictor.last_time)
+        return self.predictor.predict_many(horizons)
+
     def object_matrices_at(self, times: np.ndarray) -> np.ndarray:
         """The predicted object poses at absolute times ``times`` (s) as transforms
         (N, 4, 4), in one prediction."""
-        horizons = np.maximum(0.0, np.asarray(times, float) - self.predictor.last_time)
-        rows = self.predictor.predict_many(horizons)
+        rows = self._predicted_rows(times)
         return make_transform(quat_to_matrix(rows[:, 3:]), rows[:, :3])
 
     def poses_at(self, times: np.ndarray) -> list[Pose]:
         """The predicted object poses at absolute times ``times`` (s), in one prediction
         (each the same as :meth:`pose_at`'s)."""
-        horizons = np.maximum(0.0, np.asarray(times, float) - self.predictor.last_time)
-        return [Pose.from_list(row) for row in self.predictor.predict_many(horizons)]
+        return [Pose.from_list(row) for row in self._predicted_rows(times)]
 
     # ------------------------------------------------------------------ the loop
     def cycle(self, arm: ArmState) -> Command:

@@ -33,18 +33,15 @@ def _tcp_and_frames(q, terms, index, prismatic, tail, frames, tcp):
         a0, a1, a2 = terms[j, 0], terms[j, 1], terms[j, 2]
         for i in range(3):
             for k in range(4):
-                step_ik = a0[i, k] + f1 * a1[i, k] + f2 * a2[i, k]
                 if j == 0:
-                    frames[0, i, k] = step_ik
-                else:
-                    frames[j, i, k] = 0.0
-            if j > 0:
-                for k in range(4):
-                    acc = 0.0
-                    for m in range(3):
-                        acc += frames[j - 1, i, m] * (a0[m, k] + f1 * a1[m, k] + f2 * a2[m, k])
-                    frames[j, i, k] = acc
-                frames[j, i, 3] += frames[j - 1, i, 3]
+                    frames[0, i, k] = a0[i, k] + f1 * a1[i, k] + f2 * a2[i, k]
+                    continue
+                acc = 0.0
+                for m in range(3):
+                    acc += frames[j - 1, i, m] * (a0[m, k] + f1 * a1[m, k] + f2 * a2[m, k])
+                if k == 3:  # the step's bottom row is (0, 0, 0, 1)
+                    acc += frames[j - 1, i, 3]
+                frames[j, i, k] = acc
     last = frames[n - 1]
     for i in range(3):
         for k in range(4):
