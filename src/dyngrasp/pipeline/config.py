@@ -56,6 +56,10 @@ class ControllerConfig:
     #: Also check, for this long (s) after a tracking motion arrives, the arm resting at
     #: the pre-grasp against the target moving on (0: the motion's own duration only).
     hold_check_s: float = 0.0
+    #: When a cycle finds no new trajectory, check the one the arm goes on executing, and
+    #: the arm resting at its end for this long (s), against the target moving on; where
+    #: they would meet it, retreat the hand (status ``retreating``; 0: off, the paper).
+    guard_s: float = 0.0
     #: Lift by ``lift_m`` plus the conveyor's estimated rise over the lift and the hold
     #: (off: ``lift_m`` in the world, which a rising conveyor eats into).
     lift_over_rise: bool = False

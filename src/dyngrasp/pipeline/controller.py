@@ -63,6 +63,20 @@ JOINT_LINEAR_CLOSE_S = 0.2
 TRACE_PATH_S = np.linspace(0.0, 2.0, 21)
 
 IK_RETRY_S = 1.0
+#: The guard's Cartesian retreats (:meth:`DynamicGraspController._guard`), tried in
+#: order: (m up in the world, m back along the hand's approach axis, m horizontally
+#: toward the robot's base) from where the hand is.
+RETREATS_M = (
+    (0.1, 0.0, 0.0),
+    (0.1, 0.05, 0.0),
+    (0.0, 0.08, 0.0),
+    (0.0, 0.0, 0.1),
+    (0.08, 0.0, 0.08),
+    (0.2, 0.0, 0.0),
+    (0.1, 0.12, 0.0),
+)
+#: Cartesian waypoints of a retreat.
+RETREAT_WAYPOINTS = 6
 """A target that random IK seeds did not solve gets random seeds again after this long (s);
 meanwhile only its warm start and the arm's configuration seed it (numerical IK)."""
 
@@ -94,6 +108,9 @@ class Status(StrEnum):
     APPROACHING = "approaching"
     #: The final approach is committed: nothing is left to decide.
     DONE = "done"
+    #: No new trajectory, and the previous one (or the arm resting at its end) would meet
+    #: the moving target: a short retreat of the hand (``guard_s``).
+    RETREATING = "retreating"
 
     @property
     def found_grasp(self) -> bool:
@@ -359,6 +376,13 @@ class DynamicGraspController:
         self.stats.prediction_sources[source] = self.stats.prediction_sources.get(source, 0) + 1
         self._lap("predict", t_predict)
         status, traj = self._track_to(arm, predicted)
+        if traj is None and self.cfg.guard_s > 0:
+            traj = self._guard(arm)
+            if traj is not None:
+                self.trajectory = traj
+                return Command(
+                    compute_s=self.clock.charged_s, status=Status.RETREATING, trajectory=traj
+                )
         if traj is None:
             return Command(compute_s=self.clock.charged_s, status=status)
         if self.cfg.horizon == "intercept":
@@ -515,15 +539,70 @@ class DynamicGraspController:
             self.previous_path = result.path
         return status, traj
 
-    def _rest_free(self, traj: JointTrajectory) -> bool:
-        """Is the arm, resting at the trajectory's end for ``hold_check_s`` after it, clear
-        of the target moving on (checked every ``waypoint_dt_s``)?"""
-        if self.cfg.hold_check_s <= 0:
+    def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
+        """Is the arm, resting at the trajectory's end for ``rest_s`` (default
+        ``hold_check_s``) after it, clear of the target moving on (checked every
+        ``waypoint_dt_s``)?"""
+        rest_s = self.cfg.hold_check_s if rest_s is None else rest_s
+        if rest_s <= 0:
             return True
         q_end = traj.positions[-1]
-        n = max(1, int(np.ceil(self.cfg.hold_check_s / self.cfg.waypoint_dt_s)))
-        times = traj.end_time + np.linspace(0.0, self.cfg.hold_check_s, n + 1)[1:]
+        n = max(1, int(np.ceil(rest_s / self.cfg.waypoint_dt_s)))
+        times = traj.end_time + np.linspace(0.0, rest_s, n + 1)[1:]
         return bool(self._free_moving(np.tile(q_end, (n, 1)), self.poses_at(times)).all())
+
+    def _guard(self, arm: ArmState) -> JointTrajectory | None:
+        """A retreat when the cycle leaves the arm on its previous trajectory and that
+        trajectory, or the arm resting at its end for ``guard_s``, would meet the target
+        moving on; None when it would not (or no retreat is clear either).
+
+        The retreats (:data:`RETREATS_M`) move the hand straight up, back along its
+        approach axis or toward the base from where the arm is when the retreat takes
+        effect; the last resort is a planned motion home, the target placed where it is
+        then. Each is timed from the arm's velocity then and checked like a tracking
+        motion, its rest for ``guard_s`` included; one more motion plan is charged."""
+        t_check = time.perf_counter()
+        cfg = self.cfg
+        t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
+        rest = self.trajectory
+        times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
+        if len(times):
+            q = np.array([rest.sample(t)[0] for t in times])
+            if self._free_moving(q, self.poses_at(times)).all() and self._rest_free(
+                rest, cfg.guard_s
+            ):
+                self._lap("check", t_check)
+                return None
+        elif self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s):
+            self._lap("check", t_check)
+            return None
+        q0, v0 = rest.sample(t_apply)
+        hand = fk(self.robot, q0)
+        s = np.arange(1, RETREAT_WAYPOINTS + 1) / RETREAT_WAYPOINTS
+        inward = -hand[:3, 3] * np.array([1.0, 1.0, 0.0])
+        inward /= max(float(np.linalg.norm(inward)), 1e-9)
+        paths = []
+        for up_m, back_m, in_m in RETREATS_M:
+            shift = np.array([0.0, 0.0, up_m]) - back_m * hand[:3, 2] + in_m * inward
+            poses = np.repeat(hand[None], RETREAT_WAYPOINTS, axis=0)
+            poses[:, :3, 3] += s[:, None] * shift
+            qs = self._cartesian_ik(q0, poses)
+            if qs is not None:
+                paths.append(np.vstack([q0, qs]))
+        found = None
+        for path in [*paths, None]:
+            if path is None:  # the last resort
+                self._place_scene(self.pose_at(t_apply))
+                path = self.planner.plan(q0, self.robot.home).path
+                if path is None:
+                    break
+            traj = retime_path(t_apply, path, v0, self.robot, scene=self.scene)
+            if self._trajectory_free(traj) and self._rest_free(traj, cfg.guard_s):
+                found = traj
+                break
+        self.clock.charge("plan", time.perf_counter() - t_check)
+        self._lap("check", t_check)
+        return found
 
     def _trajectory_free(self, traj: JointTrajectory, ignore_target: bool = False) -> bool:
         """Is the timed trajectory collision-free against the *moving* target and pad?

@@ -182,11 +182,13 @@ METHODS: dict[str, Method] = {
         ),
         Method(
             "rm+",
-            "rm aiming where the arm intercepts the object, estimates brought to the present",
+            "rm aiming where the arm intercepts the object, estimates brought to the present, "
+            "the hand retreating from the object's way",
             controller=(
                 ("horizon", "intercept"),
                 ("estimate_now", True),
                 ("hold_check_s", 1.0),
+                ("guard_s", 1.0),
                 ("more_grasps", 9),
                 ("lift_over_rise", True),
             ),

@@ -65,6 +65,8 @@ class TrialResult:
     #: When (s, simulated) the target or an obstacle was first knocked over; None if
     #: never. Under ``knock_over`` "continue" a trial goes on after it.
     knocked_over_s: float | None = None
+    #: Cycles that retreated the hand from the target's way (``guard_s``).
+    num_retreats: int = 0
     version: str = __version__
 
     @classmethod

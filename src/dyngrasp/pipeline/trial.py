@@ -181,6 +181,7 @@ def run_trial(
         prediction_sources=_fractions(s.prediction_sources),
         object_rise_m=round(float(rise_m), 5),
         knocked_over_s=knocked.get("t"),
+        num_retreats=s.statuses.get(Status.RETREATING.value, 0),
     )
 
 
