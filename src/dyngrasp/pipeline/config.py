@@ -60,6 +60,10 @@ class ControllerConfig:
     #: the arm resting at its end for this long (s), against the target moving on; where
     #: they would meet it, retreat the hand (status ``retreating``; 0: off, the paper).
     guard_s: float = 0.0
+    #: Distance (m) the open hand and arm must keep from the moving target in the checks
+    #: of timed motions and rests (the final approach, which touches it, excepted);
+    #: 0: contact-free only, the paper.
+    target_clearance_m: float = 0.0
     #: Lift by ``lift_m`` plus the conveyor's estimated rise over the lift and the hold
     #: (off: ``lift_m`` in the world, which a rising conveyor eats into).
     lift_over_rise: bool = False

@@ -353,7 +353,12 @@ class DynamicGraspController:
         """Collision-free flags of configurations ``q`` (N, dof), each with the target and
         pad at the object pose of the same index."""
         return self.scene.free_moving(
-            q, self.object_name, poses, self._pads(poses), ignore_target=ignore_target
+            q,
+            self.object_name,
+            poses,
+            self._pads(poses),
+            ignore_target=ignore_target,
+            clearance_m=self.cfg.target_clearance_m,
         )
 
     def _track(self, arm: ArmState) -> Command:

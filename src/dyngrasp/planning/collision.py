@@ -35,6 +35,9 @@ class CollisionChecker(ABC):
     checks: int = 0
     #: Penetration (m) tolerated between the robot and the target or pad by default.
     margin: float = 0.0
+    #: Distance (m) the robot must keep from the target: 0 except inside
+    #: :meth:`free_moving` called with ``clearance_m``.
+    target_clearance: float = 0.0
 
     @abstractmethod
     def set_target(self, name: str, pose: Pose | None) -> None:
@@ -73,18 +76,25 @@ class CollisionChecker(ABC):
         poses: list[Pose],
         pads: np.ndarray,
         ignore_target: bool = False,
+        clearance_m: float = 0.0,
     ) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
         checked with the target ``name`` at ``poses[k]`` and the pad centre at
         ``pads[k]`` (m, (N, 3)), as the target moves along a timed trajectory; the target
-        and pad are left at the last pose. Here one placement and check at a time (a
-        checker with a faster test overrides it)."""
+        and pad are left at the last pose. ``clearance_m`` (m): a configuration closer
+        than this to the target counts as colliding with it (not with ``ignore_target``).
+        Here one placement and check at a time (a checker with a faster test overrides
+        it)."""
         q = np.atleast_2d(q)
         out = np.empty(len(q), bool)
-        for k, (x, pose, pad) in enumerate(zip(q, poses, pads, strict=True)):
-            self.set_target(name, pose)
-            self.set_pad(np.asarray(pad, float))
-            out[k] = self.free(x, ignore_target)[0]
+        saved, self.target_clearance = self.target_clearance, 0.0 if ignore_target else clearance_m
+        try:
+            for k, (x, pose, pad) in enumerate(zip(q, poses, pads, strict=True)):
+                self.set_target(name, pose)
+                self.set_pad(np.asarray(pad, float))
+                out[k] = self.free(x, ignore_target)[0]
+        finally:
+            self.target_clearance = saved
         return out
 
     def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:

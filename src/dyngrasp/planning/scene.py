@@ -282,33 +282,46 @@ class PlanningScene(CollisionChecker):
         poses: list[Pose],
         pads: np.ndarray,
         ignore_target: bool = False,
+        clearance_m: float = 0.0,
     ) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
         with the target ``name`` at ``poses[k]`` and the pad centre at ``pads[k]`` (m):
         the sphere filter's verdicts per configuration, the exact check where it cannot
-        decide. The target and pad are left at the last pose."""
+        decide. ``clearance_m`` (m): closer than this to the target counts as colliding
+        (the filter proves a configuration free only with its spheres that far from the
+        target's primitives). The target and pad are left at the last pose."""
         q = np.atleast_2d(np.asarray(q, float))
         pads = np.asarray(pads, float).reshape(-1, 3)
         if self.target is None or self._target_name != name or self.spheres is None:
-            return super().free_moving(q, name, poses, pads, ignore_target)
+            return super().free_moving(q, name, poses, pads, ignore_target, clearance_m)
+        clearance_m = 0.0 if ignore_target else clearance_m
         position = np.array([x.position for x in poses], float)
         quat = np.array([x.quat for x in poses], float)
         boxes, cyls = self._primitive_rows(name, position, quat, 0.0)
+        boxes[..., 15] = clearance_m
+        cyls[..., 8] = clearance_m
         out = np.empty(len(q), bool)
-        for k in range(len(q)):
-            self._world.replace_group(_TARGET, boxes[k], cyls[k])
-            self._world.move_box(_PAD, pads[k])
-            verdict = self.status(q[k : k + 1], ignore_target)[0]
-            if verdict == 0:
-                self._place_target_body(poses[k])
-                self._place_pad_body(pads[k])
-                out[k] = self._exact_free(q[k], ignore_target)
-            else:
-                out[k] = verdict > 0
+        saved, self.target_clearance = self.target_clearance, clearance_m
+        try:
+            for k in range(len(q)):
+                self._world.replace_group(_TARGET, boxes[k], cyls[k])
+                self._world.move_box(_PAD, pads[k])
+                verdict = self.status(q[k : k + 1], ignore_target)[0]
+                if verdict == 0:
+                    self._place_target_body(poses[k])
+                    self._place_pad_body(pads[k])
+                    out[k] = self._exact_free(q[k], ignore_target)
+                else:
+                    out[k] = verdict > 0
+        finally:
+            self.target_clearance = saved
         self.checks += len(q)
         if len(q):
             self._place_target_body(poses[-1])
             self._place_pad_body(pads[-1])
+            boxes[-1][..., 15] = 0.0
+            cyls[-1][..., 8] = 0.0
+            self._world.replace_group(_TARGET, boxes[-1], cyls[-1])
         return out
 
     def set_pad(self, position: np.ndarray | None) -> None:
@@ -396,6 +409,12 @@ class PlanningScene(CollisionChecker):
             if (cp[2], cp[3], cp[4]) in self._allowed:
                 continue
             return True
+        if self.target_clearance > 0 and not ignore_target and self.target is not None:
+            near = p.getClosestPoints(
+                self.arm, self.target, self.target_clearance, physicsClientId=self.client
+            )
+            if near:
+                return True
         return any(
             p.getClosestPoints(self.arm, body, self.static_clearance_m, physicsClientId=self.client)
             for body in self.statics
