@@ -65,6 +65,9 @@ class TrialResult:
     #: When (s, simulated) the target or an obstacle was first knocked over; None if
     #: never. Under ``knock_over`` "continue" a trial goes on after it.
     knocked_over_s: float | None = None
+    #: The robot's first touch of the target while the gripper was open
+    #: (:class:`dyngrasp.pipeline.trial.TrialLog`); None if never.
+    first_touch: dict | None = None
     #: Cycles that retreated the hand from the target's way (``guard_s``).
     num_retreats: int = 0
     version: str = __version__

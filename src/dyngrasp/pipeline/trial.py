@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -50,6 +50,23 @@ from dyngrasp.sim.perception import PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8
+
+
+@dataclass
+class TrialLog:
+    """What the simulation loop notes for the result: ``approach``, the arm's tracking
+    error when the final approach was planned (:func:`approach_offset`; empty if never);
+    ``knocked_s``, the simulated time (s) of the first knock-over; ``first_touch``, the
+    first contact of the robot with the target while the gripper is open: its time
+    ``t`` (s), the ``links`` touching, the ``status`` of the cycle whose trajectory the
+    arm was executing, the ``latest`` cycle's status and the arm's joint ``speed``
+    (rad/s, Euclidean norm)."""
+
+    approach: dict = field(default_factory=dict)
+    knocked_s: float | None = None
+    first_touch: dict | None = None
+
+
 SENSOR_STREAM = 7
 """The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
 
@@ -114,8 +131,7 @@ def run_trial(
     wall0 = time.perf_counter()
     deadline = None if wall_limit_s is None else wall0 + wall_limit_s
     parts = dict.fromkeys(TIMING_PARTS, 0.0)
-    approach: dict[str, object] = {}
-    knocked: dict[str, float] = {}
+    log = TrialLog()
     method = get_method(opts.method).on_base(opts.ablation_base)
     robot = get_robot(task.robot)
     world = World(
@@ -138,9 +154,7 @@ def run_trial(
         for o in observers:
             o.start(world, ctrl)
         parts["setup"] = time.perf_counter() - wall0
-        success, reason = _drive(
-            world, ctrl, task, opts, recorder, parts, deadline, approach, knocked, observers
-        )
+        success, reason = _drive(world, ctrl, task, opts, recorder, parts, deadline, log, observers)
         rise_m = world.target_pose().position[2] - world.target_start.position[2]
     except BaseException:
         if recorder is not None:
@@ -177,10 +191,11 @@ def run_trial(
         cycle_ms_max=max(s.cycle_ms) if s.cycle_ms else None,
         cycle_part_ms_p99=_part_percentiles(s.cycle_parts_ms, 99),
         timing_s={k: round(v, 4) for k, v in parts.items()},
-        approach_offset=approach or None,
+        approach_offset=log.approach or None,
         prediction_sources=_fractions(s.prediction_sources),
         object_rise_m=round(float(rise_m), 5),
-        knocked_over_s=knocked.get("t"),
+        knocked_over_s=log.knocked_s,
+        first_touch=log.first_touch,
         num_retreats=s.statuses.get(Status.RETREATING.value, 0),
     )
 
@@ -272,17 +287,16 @@ def _drive(
     recorder,
     parts: dict[str, float],
     deadline: float | None = None,
-    approach: dict | None = None,
-    knocked: dict | None = None,
+    log: TrialLog | None = None,
     observers: Sequence[TrialObserver] = (),
 ):
     """The simulation loop; returns (success, failure_reason). Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
-    ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. When the
-    final approach is planned, ``approach`` receives :func:`approach_offset`. The first
-    knock-over's simulated time goes to ``knocked["t"]``; under ``knock_over`` "continue"
-    the trial goes on: it fails as ``knocked_over`` at its end unless its final lift
-    succeeds or another reason (a collision, the wall limit) stops it first. The
+    ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. ``log``
+    receives what :class:`TrialLog` says (checked every :data:`MONITOR_EVERY_STEPS`
+    steps); under ``knock_over`` "continue" the trial goes on after a knock-over: it
+    fails as ``knocked_over`` at its end unless its final lift succeeds or another
+    reason (a collision, the wall limit) stops it first. The
     ``observers`` are told of each observation, command and step (their time counts in
     the part they are called from)."""
     clock = time.perf_counter
@@ -293,7 +307,8 @@ def _drive(
     close_at = done_at = None
     was_lifted = False
     go_on = opts.knock_over == "continue"
-    knocked = {} if knocked is None else knocked
+    log = TrialLog() if log is None else log
+    executing = latest = None
     limit = world.motion.duration
     try:
         while True:
@@ -311,10 +326,11 @@ def _drive(
             if pending is None and done_at is None and t >= busy_until - 1e-9:
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
+                latest = cmd.status
                 for o in observers:
                     o.cycle(cmd)
-                if cmd.status is Status.APPROACHING and approach is not None:
-                    approach.update(approach_offset(world, ctrl, q))
+                if cmd.status is Status.APPROACHING:
+                    log.approach.update(approach_offset(world, ctrl, q))
                 if cmd.compute_s > 0 or cmd.trajectory is not None:
                     pending = (t + cmd.compute_s, cmd)
                     busy_until = t + cmd.compute_s
@@ -327,6 +343,7 @@ def _drive(
                 pending = None
                 if cmd.trajectory is not None:
                     active = cmd.trajectory
+                    executing = cmd.status
                 if cmd.close_at is not None:
                     close_at, done_at = cmd.close_at, cmd.done_at
             if close_at is not None and t >= close_at and not world.gripper_closed:
@@ -343,9 +360,20 @@ def _drive(
             if world.step_count % MONITOR_EVERY_STEPS == 0:
                 if deadline is not None and clock() > deadline:
                     return False, "wall_limit"
+                if log.first_touch is None and not world.gripper_closed:
+                    links = world.links_touching(world.target)
+                    if links:
+                        log.first_touch = {
+                            "t": round(world.t, 6),
+                            "links": links,
+                            "status": None if executing is None else executing.value,
+                            "latest": None if latest is None else latest.value,
+                            "speed": round(float(np.linalg.norm(world.arm_state()[1])), 3),
+                        }
                 reason = judge.monitor(world, target_in_hand=world.gripper_closed)
                 if reason == "knocked_over":
-                    knocked.setdefault("t", round(world.t, 6))
+                    if log.knocked_s is None:
+                        log.knocked_s = round(world.t, 6)
                     if go_on:
                         reason = None
                 if reason is not None:
@@ -354,11 +382,11 @@ def _drive(
                     was_lifted = True
             if done_at is not None and world.t >= done_at:
                 verdict = judge.judge_hold(world, was_lifted)
-                if not verdict.success and knocked:
+                if not verdict.success and log.knocked_s is not None:
                     return False, "knocked_over"
                 return verdict.success, verdict.failure_reason
             if done_at is None and world.t >= limit:
-                if knocked:
+                if log.knocked_s is not None:
                     return False, "knocked_over"
                 reached = any(Status(k).found_grasp for k in ctrl.stats.statuses)
                 return False, "timeout" if reached else "unreachable"

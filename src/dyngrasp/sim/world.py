@@ -330,6 +330,18 @@ class World:
         pts = p.getContactPoints(self.arm, body, physicsClientId=self.client)
         return any(q[8] <= 0.0 for q in pts)
 
+    def links_touching(self, body: int) -> list[str]:
+        """The names of the robot links touching ``body`` (distance <= 0), sorted."""
+        pts = p.getContactPoints(self.arm, body, physicsClientId=self.client)
+        links = {q[3] for q in pts if q[8] <= 0.0}
+        return sorted(self.link_name(j) for j in links)
+
+    def link_name(self, link: int) -> str:
+        """The URDF name of the robot's link index ``link`` (-1: the base)."""
+        if link < 0:
+            return p.getBodyInfo(self.arm, physicsClientId=self.client)[0].decode()
+        return p.getJointInfo(self.arm, link, physicsClientId=self.client)[12].decode()
+
     def position(self, body: int) -> tuple[float, float, float]:
         """The body's base position (m, world)."""
         return p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0]
