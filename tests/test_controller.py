@@ -859,3 +859,66 @@ def test_prediction_sources_count_who_answered_each_tracking_cycle():
     assert set(sources) == {"kf", "lstm"}
     assert sum(sources.values()) == ctrl.stats.num_cycles  # every cycle tracks here
     assert sources["kf"] == 1 and sources["lstm"] >= 5
+
+
+# ---------------------------------------------------------------------- the guard
+#: The arm resting with its hand over the conveyor, approaching along +y (a side grasp).
+REST_TCP = make_transform(side_grasp()[:3, :3], np.array([0.5, -0.2, 0.2]))
+
+
+def _resting_controller(guard_s: float, scene):
+    """A controller whose arm rests at ``REST_TCP`` and whose only grasp is out of reach."""
+    from dyngrasp.planning.trajectory import JointTrajectory
+
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp(FAR)]),
+        scene,
+        predictor="cv",
+        config=ControllerConfig(guard_s=guard_s),
+    )
+    q = tcp_config(UR5, REST_TCP, UR5.home)
+    ctrl.trajectory = JointTrajectory.hold(q)
+    return ctrl, q
+
+
+@pytest.mark.parametrize("guard_s", [0.0, 1.0])
+def test_the_guard_retreats_the_resting_arm_from_the_target_s_way(guard_s):
+    """No grasp is reachable, and the object runs at 15 cm/s into the palm of the resting
+    arm: without the guard the arm stays (no trajectory); with it the cycle retreats the
+    hand, and neither the retreat nor the rest after it meets the object, where staying
+    would have."""
+    palm = REST_TCP[:3, 3] - 0.05 * REST_TCP[:3, 2]
+    obj = _moving(palm + np.array([0.2, 0.0, 0.0]), (-0.15, 0.0, 0.0))
+    scene = FakeChecker(UR5, target_radius=0.04, palm_m=0.05)
+    ctrl, q_rest = _resting_controller(guard_s, scene)
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))
+    if guard_s == 0.0:
+        assert cmd.status is Status.NO_REACHABLE_GRASP and cmd.trajectory is None
+        return
+    assert cmd.status is Status.RETREATING and not cmd.status.found_grasp
+    traj = cmd.trajectory
+    assert traj is ctrl.trajectory and traj.t0 >= cmd.compute_s - 1e-9
+    times = np.arange(traj.t0, traj.end_time + guard_s, 0.02)
+    for t in times:
+        scene.set_target("cube", obj(t))
+        assert scene.free(traj.sample(t)[0])[0], t
+    stayed = []
+    for t in times:
+        scene.set_target("cube", obj(t))
+        stayed.append(scene.free(q_rest)[0])
+    assert not all(stayed)
+    assert ctrl.stats.statuses == {"retreating": 1}
+
+
+def test_the_guard_leaves_a_clear_rest_alone():
+    """The object passes 30 cm above the resting hand: the guard checks and keeps it."""
+    palm = REST_TCP[:3, 3] - 0.05 * REST_TCP[:3, 2]
+    obj = _moving(palm + np.array([0.2, 0.0, 0.3]), (-0.15, 0.0, 0.0))
+    scene = FakeChecker(UR5, target_radius=0.04, palm_m=0.05)
+    ctrl, q_rest = _resting_controller(1.0, scene)
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))
+    assert cmd.status is Status.NO_REACHABLE_GRASP and cmd.trajectory is None

@@ -272,3 +272,47 @@ def test_released_scenes_are_kept_one_per_robot_model(tmp_path):
     assert scene_mod.scene_for_task(task, get_robot("ur5")) is b
     assert scene_mod.scene_for_task(task, get_robot("mico")) is not b
     assert len(scene_mod._CLEARED) <= scene_mod.MAX_CLEARED_SCENES
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico"])
+def test_a_clearance_counts_a_near_miss_of_the_target_as_a_collision(robot):
+    """With ``clearance_m`` a configuration is free only that far from the target: the
+    sphere filter's verdicts agree with the exact check's (a scene without the filter),
+    a clearance never frees a configuration, and some near misses it does block."""
+    from dyngrasp.motions import sample_task
+    from dyngrasp.planning.scene import scene_for_task
+
+    spec = get_robot(robot)
+    task = sample_task(robot, "linear", "mustard_bottle", 0, 0)
+    rng = np.random.default_rng(5)
+    n = 150
+    q = spec.home + rng.normal(0.0, 0.6, (n, spec.dof))
+    centre = np.array([0.45, 0.0, 0.12]) if robot == "ur5" else np.array([0.3, 0.0, 0.1])
+    poses = [
+        Pose(tuple(centre + rng.normal(0.0, 0.12, 3)), tuple(yaw_quat(rng.uniform(-3, 3))))
+        for _ in range(n)
+    ]
+    pads = np.array([x.position for x in poses]) - [0.0, 0.0, 0.1]
+    filtered = scene_for_task(task, spec)
+    exact = PlanningScene(spec, object_kind=filtered.object_kind, spheres=False)
+    try:
+        verdicts = {}
+        for scene in (filtered, exact):
+            scene.set_target("mustard_bottle", poses[0])
+            for clearance in (0.0, 0.05):
+                verdicts[scene is exact, clearance] = scene.free_moving(
+                    q, "mustard_bottle", poses, pads, clearance_m=clearance
+                )
+            # the final approach's check ignores the target, and so its clearance
+            ignoring = scene.free_moving(q, "mustard_bottle", poses, pads, True, 0.05)
+            np.testing.assert_array_equal(
+                ignoring, scene.free_moving(q, "mustard_bottle", poses, pads, True)
+            )
+            assert scene.target_clearance == 0.0
+        for clearance in (0.0, 0.05):
+            np.testing.assert_array_equal(verdicts[False, clearance], verdicts[True, clearance])
+        loose, tight = verdicts[True, 0.0], verdicts[True, 0.05]
+        assert not np.any(tight & ~loose)
+        assert np.sum(loose & ~tight) >= 2 and tight.sum() > 0
+    finally:
+        exact.close()

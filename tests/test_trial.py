@@ -226,3 +226,47 @@ def test_a_knock_over_ends_the_trial_or_under_continue_lets_it_go_on():
     # reason (here the arm meets the can the cube pushed off its place)
     assert go_on.success or go_on.failure_reason in ("knocked_over", "collision")
     assert run_trial(sample_tasks("ur5", "linear", ["cube"], 1, 0)[0], FAST).knocked_over_s is None
+
+
+class _TargetIntoTheHand:
+    """A test observer that, at simulated time ``at_s``, puts the target into the palm
+    (6 cm behind the TCP)."""
+
+    def __init__(self, at_s: float) -> None:
+        self.at_s = at_s
+        self.done = False
+
+    def start(self, world, controller) -> None:
+        pass
+
+    def observe(self, t, pose) -> None:
+        pass
+
+    def cycle(self, cmd) -> None:
+        pass
+
+    def after_step(self, world) -> None:
+        from dyngrasp.bullet import pybullet as p
+
+        if not self.done and world.t >= self.at_s:
+            tcp = world.tcp_pose().matrix()
+            palm = tcp[:3, 3] - 0.06 * tcp[:3, 2]
+            quat = world.target_pose().quat
+            p.resetBasePositionAndOrientation(
+                world.target, palm.tolist(), list(quat), physicsClientId=world.client
+            )
+            self.done = True
+
+
+def test_the_first_touch_of_the_open_hand_is_recorded():
+    """A target put into the palm of the open hand at 0.5 s is touched at once: the
+    result says when, by which links, while the arm executed which cycle's trajectory;
+    a trial whose hand touches only when it closes records none."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    r = run_trial(task, FAST, observers=[_TargetIntoTheHand(0.5)])
+    touch = r.first_touch
+    assert touch is not None and 0.5 <= touch["t"] <= 0.5 + 9 / 240
+    assert touch["links"] == ["gripper_body"]  # the palm
+    assert touch["status"] in (None, "tracking") and touch["speed"] >= 0.0
+    clean = run_trial(task, FAST)
+    assert clean.success and clean.first_touch is None

@@ -597,6 +597,8 @@ class DynamicGraspController:
         found = None
         for path in [*paths, None]:
             if path is None:  # the last resort
+                if joint_distance(q0, self.robot.home) < EDGE_STEP_RAD:
+                    break
                 self._place_scene(self.pose_at(t_apply))
                 path = self.planner.plan(q0, self.robot.home).path
                 if path is None:

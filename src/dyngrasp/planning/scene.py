@@ -413,7 +413,7 @@ class PlanningScene(CollisionChecker):
             near = p.getClosestPoints(
                 self.arm, self.target, self.target_clearance, physicsClientId=self.client
             )
-            if near:
+            if any(x[3] >= 0 for x in near):  # the moving links; the base is fixed
                 return True
         return any(
             p.getClosestPoints(self.arm, body, self.static_clearance_m, physicsClientId=self.client)
