@@ -319,3 +319,34 @@ def test_the_original_verdict_counts_a_target_left_on_a_rising_pad():
     head = [c.strip() for c in lines[0].strip("|").split("|")]
     rm = dict(zip(head, [c.strip() for c in lines[2].strip("|").split("|")], strict=True))
     assert (rm["ok"], rm["original verdict"]) == ("1", "2")
+
+
+def test_knock_overs_are_told_apart_by_what_the_arm_did_at_its_first_touch():
+    from dyngrasp.bench.report import knock_overs_markdown, touch_kind
+
+    def touch(status, speed, latest="tracking"):
+        return {"t": 3.0, "links": ["left_finger"], "status": status, "latest": latest,
+                "speed": speed}  # fmt: skip
+
+    ko = {"success": False, "failure_reason": "knocked_over", "grasp_time_s": None}
+    rows = [
+        {**_row("rm+"), **ko, "first_touch": touch("tracking", 0.0, "plan_failed")},
+        {**_row("rm+"), **ko, "first_touch": touch("tracking", 0.0, "path_blocked")},
+        {**_row("rm+"), **ko, "first_touch": touch("tracking", 0.0, "plan_failed")},
+        {**_row("rm+"), **ko, "first_touch": touch("tracking", 0.9)},
+        {**_row("rm+"), **ko, "first_touch": touch("approaching", 0.2, "approaching")},
+        {**_row("rm+"), **ko, "first_touch": None},
+        {**_row("rm+"), **ko},
+        {**_row("rm+"), "first_touch": None},
+    ]
+    assert [touch_kind(r) for r in rows] == [
+        "resting", "resting", "resting", "moving", "approaching", "no touch", None, "no touch"
+    ]  # fmt: skip
+    lines = knock_overs_markdown(rows).splitlines()
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    cell = dict(zip(head, [c.strip() for c in lines[2].strip("|").split("|")], strict=True))
+    assert cell["knocked over"] == "7"
+    assert (cell["resting"], cell["moving"], cell["approaching"]) == ("3", "1", "1")
+    assert (cell["no touch"], cell["unrecorded"]) == ("1", "1")
+    assert cell["latest status (resting or moving)"] == "plan_failed 2, path_blocked 1, tracking 1"
+    assert knock_overs_markdown([_row("rm")]) == "No knock-overs.\n"

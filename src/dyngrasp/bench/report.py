@@ -444,6 +444,59 @@ def outcomes_markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Below this joint speed (rad/s) the arm counts as resting at its first touch.
+RESTING_SPEED = 0.05
+#: The columns of :func:`knock_overs_markdown`: what the arm did when it first touched.
+TOUCH_KINDS = ("resting", "moving", "approaching", "no touch")
+
+
+def touch_kind(row: dict) -> str | None:
+    """What the arm did at its first touch of the target (:data:`TOUCH_KINDS`): the final
+    approach's trajectory, any other while resting or moving, or "no touch" (the
+    target fell without the open hand touching it); None for a row without the record."""
+    if "first_touch" not in row:
+        return None
+    touch = row["first_touch"]
+    if touch is None:
+        return "no touch"
+    if touch["status"] == "approaching":
+        return "approaching"
+    return "resting" if touch["speed"] < RESTING_SPEED else "moving"
+
+
+def knock_overs_markdown(rows: list[dict]) -> str:
+    """Per robot, scenario and method with knock-overs: how many, and what the arm did
+    when it first touched the target with its hand open (:func:`touch_kind`); the
+    latest cycle's status at that touch, counted, for those resting or moving. Rows
+    without the record (older versions) are counted as "unrecorded"."""
+    groups: dict = defaultdict(list)
+    for r in rows:
+        if r["failure_reason"] == "knocked_over":
+            groups[(r["robot"], r["scenario"], r["method"])].append(r)
+    if not groups:
+        return "No knock-overs.\n"
+    lines = [
+        "| robot | scenario | method | knocked over | "
+        + " | ".join(TOUCH_KINDS)
+        + " | unrecorded | latest status (resting or moving) |",
+        "|---" * (len(TOUCH_KINDS) + 6) + "|",
+    ]
+    order = {s: i for i, s in enumerate(SCENARIOS)}
+    for (robot, scen, method), rs in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99), kv[0][2])
+    ):
+        kinds = [touch_kind(r) for r in rs]
+        latest: dict[str, int] = defaultdict(int)
+        for r, k in zip(rs, kinds, strict=True):
+            if k in ("resting", "moving"):
+                latest[r["first_touch"]["latest"] or "none"] += 1
+        statuses = ", ".join(f"{k} {v}" for k, v in sorted(latest.items(), key=lambda kv: -kv[1]))
+        cells = [robot, scen, method, str(len(rs)), *(str(kinds.count(k)) for k in TOUCH_KINDS)]
+        cells += [str(kinds.count(None)), statuses or "–"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def per_object_markdown(rows: list[dict]) -> str:
     """Per robot, scenario, method and object: success, both grasp times (s), n, version."""
     t = summarise(rows, ("robot", "scenario", "method", "object"))
@@ -577,7 +630,10 @@ def write_protocol(out: Path, protocol: str, rows: list[dict], table: dict) -> l
     )
     atomic_write_text(
         files["outcomes"],
-        f"# How the trials ended, protocol `{protocol}` ({versions})\n\n" + outcomes_markdown(rows),
+        f"# How the trials ended, protocol `{protocol}` ({versions})\n\n"
+        + outcomes_markdown(rows)
+        + "\n## Knock-overs: what the arm did when it first touched the target\n\n"
+        + knock_overs_markdown(rows),
     )
     atomic_write_text(
         files["timing"],
