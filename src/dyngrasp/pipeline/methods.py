@@ -189,7 +189,7 @@ METHODS: dict[str, Method] = {
                 ("estimate_now", True),
                 ("hold_check_s", 1.0),
                 ("guard_s", 1.0),
-                ("target_clearance_m", 0.01),
+                ("target_clearance_m", 0.003),
                 ("more_grasps", 9),
                 ("lift_over_rise", True),
             ),
