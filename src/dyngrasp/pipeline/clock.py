@@ -2,7 +2,8 @@
 
 While the controller "thinks", the world keeps moving and the arm keeps executing its
 previous trajectory. ``budget`` (the paper's protocol) charges fixed costs: 0.135 s per
-grasp ranking, 0.01 s per IK call and 0.14 s per motion plan. ``measured`` charges the
+grasp ranking, 0.01 s per IK call and 0.14 s per motion plan, and nothing for a check of
+the trajectory being executed (the paper has none). ``measured`` charges the
 measured wall time of each call, times ``scale``; it depends on the machine, so trials run
 with it are reproducible only up to timing.
 """
@@ -13,7 +14,7 @@ from dataclasses import dataclass, field
 
 from dyngrasp.errors import DyngraspError
 
-BUDGET_S = {"rank": 0.135, "ik": 0.01, "plan": 0.14}
+BUDGET_S = {"rank": 0.135, "ik": 0.01, "plan": 0.14, "check": 0.0}
 CLOCK_MODES = ("budget", "measured")
 #: The paper's clock, the default of every trial.
 DEFAULT_CLOCK = "budget"
@@ -38,7 +39,7 @@ class ComputeClock:
         self.charged_s = 0.0
 
     def budget(self, kind: str, count: int = 1) -> float:
-        """The budget charge of ``count`` calls of ``kind`` (rank, ik, plan)."""
+        """The budget charge of ``count`` calls of ``kind`` (rank, ik, plan, check)."""
         return BUDGET_S[kind] * count
 
     def charge(self, kind: str, wall_s: float, count: int = 1) -> float:

@@ -565,7 +565,8 @@ class DynamicGraspController:
         approach axis or toward the base from where the arm is when the retreat takes
         effect; the last resort is a planned motion home, the target placed where it is
         then. Each is timed from the arm's velocity then and checked like a tracking
-        motion, its rest for ``guard_s`` included; one more motion plan is charged."""
+        motion, its rest for ``guard_s`` included. A search for a retreat is charged as one
+        motion plan; the check alone, as a check (nothing on the budget clock)."""
         t_check = time.perf_counter()
         cfg = self.cfg
         t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
@@ -573,12 +574,13 @@ class DynamicGraspController:
         times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
         if len(times):
             q = np.array([rest.sample(t)[0] for t in times])
-            if self._free_moving(q, self.poses_at(times)).all() and self._rest_free(
+            clear = self._free_moving(q, self.poses_at(times)).all() and self._rest_free(
                 rest, cfg.guard_s
-            ):
-                self._lap("check", t_check)
-                return None
-        elif self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s):
+            )
+        else:
+            clear = self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
+        if clear:
+            self.clock.charge("check", time.perf_counter() - t_check)
             self._lap("check", t_check)
             return None
         q0, v0 = rest.sample(t_apply)
