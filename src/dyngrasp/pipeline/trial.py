@@ -50,6 +50,8 @@ from dyngrasp.sim.perception import PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8
+SENSOR_STREAM = 7
+"""The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
 
 
 @dataclass
@@ -65,10 +67,6 @@ class TrialLog:
     approach: dict = field(default_factory=dict)
     knocked_s: float | None = None
     first_touch: dict | None = None
-
-
-SENSOR_STREAM = 7
-"""The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
 
 
 def _percentile(x: list[float], q: float) -> float | None:
