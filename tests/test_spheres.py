@@ -188,6 +188,20 @@ def test_moving_the_target_moves_its_primitives(robot):
         scene.close()
 
 
+def _moving_case(spec, n: int, seed: int):
+    """``n`` random configurations near home and target poses (with pad centres under
+    them) scattered in front of the robot: (q (n, dof), poses, pads (n, 3))."""
+    rng = np.random.default_rng(seed)
+    q = spec.home + rng.normal(0.0, 0.6, (n, spec.dof))
+    centre = np.array([0.45, 0.0, 0.12]) if spec.name == "ur5" else np.array([0.3, 0.0, 0.1])
+    poses = [
+        Pose(tuple(centre + rng.normal(0.0, 0.12, 3)), tuple(yaw_quat(rng.uniform(-3, 3))))
+        for _ in range(n)
+    ]
+    pads = np.array([x.position for x in poses]) - [0.0, 0.0, 0.1]
+    return q, poses, pads
+
+
 @pytest.mark.parametrize(("robot", "kind"), [("ur5", "mesh"), ("mico", "primitive")])
 def test_free_moving_agrees_with_placing_and_checking_one_at_a_time(robot, kind):
     """The batched check of a moving target and pad gives every configuration the verdict
@@ -199,15 +213,8 @@ def test_free_moving_agrees_with_placing_and_checking_one_at_a_time(robot, kind)
     spec = get_robot(robot)
     scene = scene_for_task(sample_task(robot, "obstacles", "mustard_bottle", 0, 0), spec)
     scene.object_kind = kind
-    rng = np.random.default_rng(3)
     n = 60
-    q = spec.home + rng.normal(0.0, 0.6, (n, spec.dof))
-    centre = np.array([0.45, 0.0, 0.12]) if robot == "ur5" else np.array([0.3, 0.0, 0.1])
-    poses = [
-        Pose(tuple(centre + rng.normal(0.0, 0.12, 3)), tuple(yaw_quat(rng.uniform(-3, 3))))
-        for _ in range(n)
-    ]
-    pads = np.array([x.position for x in poses]) - [0.0, 0.0, 0.1]
+    q, poses, pads = _moving_case(spec, n, 3)
     scene.set_target("mustard_bottle", poses[0])
     for ignore in (False, True):
         batched = scene.free_moving(q, "mustard_bottle", poses, pads, ignore_target=ignore)
@@ -284,15 +291,8 @@ def test_a_clearance_counts_a_near_miss_of_the_target_as_a_collision(robot):
 
     spec = get_robot(robot)
     task = sample_task(robot, "linear", "mustard_bottle", 0, 0)
-    rng = np.random.default_rng(5)
     n = 150
-    q = spec.home + rng.normal(0.0, 0.6, (n, spec.dof))
-    centre = np.array([0.45, 0.0, 0.12]) if robot == "ur5" else np.array([0.3, 0.0, 0.1])
-    poses = [
-        Pose(tuple(centre + rng.normal(0.0, 0.12, 3)), tuple(yaw_quat(rng.uniform(-3, 3))))
-        for _ in range(n)
-    ]
-    pads = np.array([x.position for x in poses]) - [0.0, 0.0, 0.1]
+    q, poses, pads = _moving_case(spec, n, 5)
     filtered = scene_for_task(task, spec)
     exact = PlanningScene(spec, object_kind=filtered.object_kind, spheres=False)
     try:

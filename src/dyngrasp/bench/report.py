@@ -409,6 +409,17 @@ def table1_csv(table: dict, protocol: str) -> str:
     return buf.getvalue()
 
 
+def _by_cell(rows: list[dict], keep=None) -> list[tuple[tuple[str, str, str], list[dict]]]:
+    """The rows (those ``keep`` accepts, default all) grouped by (robot, scenario, method),
+    sorted by robot, then scenario in :data:`SCENARIOS` order, then method."""
+    groups: dict = defaultdict(list)
+    for r in rows:
+        if keep is None or keep(r):
+            groups[(r["robot"], r["scenario"], r["method"])].append(r)
+    order = {s: i for i, s in enumerate(SCENARIOS)}
+    return sorted(groups.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99), kv[0][2]))
+
+
 def outcomes_markdown(rows: list[dict]) -> str:
     """Per robot, scenario and method: how the trials ended (each failure reason's count,
     ``ok`` the successes), how many started the final approach, how many were knocked
@@ -417,9 +428,6 @@ def outcomes_markdown(rows: list[dict]) -> str:
     "–" for rows without the target's rise): what a cell's success is made of."""
     from dyngrasp.sim.judge import original_verdict
 
-    groups: dict = defaultdict(list)
-    for r in rows:
-        groups[(r["robot"], r["scenario"], r["method"])].append(r)
     reasons = sorted({r["failure_reason"] or "ok" for r in rows}, key=lambda x: (x != "ok", x))
     lines = [
         "| robot | scenario | method | n | "
@@ -427,10 +435,7 @@ def outcomes_markdown(rows: list[dict]) -> str:
         + " | approached | knocked over before | switches | replans | original verdict |",
         "|---" * (len(reasons) + 9) + "|",
     ]
-    order = {s: i for i, s in enumerate(SCENARIOS)}
-    for (robot, scen, method), rs in sorted(
-        groups.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99), kv[0][2])
-    ):
+    for (robot, scen, method), rs in _by_cell(rows):
         counts = [sum((r["failure_reason"] or "ok") == x for r in rs) for x in reasons]
         approached = sum(r["grasp_time_s"] is not None for r in rs)
         early = sum(r["failure_reason"] == "knocked_over" and r["grasp_time_s"] is None for r in rs)
@@ -469,10 +474,7 @@ def knock_overs_markdown(rows: list[dict]) -> str:
     when it first touched the target with its hand open (:func:`touch_kind`); the
     latest cycle's status at that touch, counted, for those resting or moving. Rows
     without the record (older versions) are counted as "unrecorded"."""
-    groups: dict = defaultdict(list)
-    for r in rows:
-        if r["failure_reason"] == "knocked_over":
-            groups[(r["robot"], r["scenario"], r["method"])].append(r)
+    groups = _by_cell(rows, lambda r: r["failure_reason"] == "knocked_over")
     if not groups:
         return "No knock-overs.\n"
     lines = [
@@ -481,10 +483,7 @@ def knock_overs_markdown(rows: list[dict]) -> str:
         + " | unrecorded | latest status (resting or moving) |",
         "|---" * (len(TOUCH_KINDS) + 6) + "|",
     ]
-    order = {s: i for i, s in enumerate(SCENARIOS)}
-    for (robot, scen, method), rs in sorted(
-        groups.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99), kv[0][2])
-    ):
+    for (robot, scen, method), rs in groups:
         kinds = [touch_kind(r) for r in rs]
         latest: dict[str, int] = defaultdict(int)
         for r, k in zip(rs, kinds, strict=True):
