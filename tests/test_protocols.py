@@ -71,6 +71,7 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "rank_charge",
         "pick_cost",
         "final_approach",
+        "execution",
     }
     for o in controller:
         assert o.default == getattr(cfg, o.name)

@@ -32,6 +32,7 @@ from dyngrasp.physical import SLAB_SIZE_M, SOLVER_ITERATIONS
 from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
 from dyngrasp.pipeline.config import (
     CANGRASP_MODES,
+    EXECUTIONS,
     FINAL_APPROACHES,
     PICK_COSTS,
     RANK_CHARGES,
@@ -327,6 +328,16 @@ OPTIONS: tuple[Option, ...] = (
         controller=True,
     ),
     Option(
+        "execution",
+        str,
+        ControllerConfig.execution,
+        "how planned motions run: as timed, or as the original played its planner's "
+        "waypoints, one target per physics step with each segment a step short (a plan of "
+        "many short segments runs faster than timed; the motors close the jumps)",
+        choices=EXECUTIONS,
+        controller=True,
+    ),
+    Option(
         "kf_tuning",
         str,
         "tuned",
@@ -415,6 +426,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "rank_charge": "every",
         "pick_cost": "both",
         "final_approach": "joint-linear",
+        "execution": "waypoints",
         "kf_tuning": "original",
         "ablation_base": "reach",
         "knock_over": "continue",

@@ -14,6 +14,8 @@ RANK_CHARGES = ("scored", "every")
 PICK_COSTS = ("pregrasp", "both")
 #: Final approaches (:attr:`ControllerConfig.final_approach`).
 FINAL_APPROACHES = ("follow", "joint-linear")
+#: How planned motions are executed (:attr:`ControllerConfig.execution`).
+EXECUTIONS = ("timed", "waypoints")
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,11 @@ class ControllerConfig:
     #: to the grasp IK at the pose predicted that far ahead, close while holding still,
     #: lift.
     final_approach: str = "follow"
+    #: How planned tracking motions are executed: "timed", as retimed; "waypoints", as
+    #: the original played its planner's waypoints (each segment a step short, segments
+    #: under two steps skipped: :mod:`dyngrasp.planning.waypoint_execution`), and the
+    #: joint-linear approach's first target, the pre-grasp IK, commanded at once.
+    execution: str = "timed"
 
 
 _CHOICES = {
@@ -98,6 +105,7 @@ _CHOICES = {
     "rank_charge": RANK_CHARGES,
     "pick_cost": PICK_COSTS,
     "final_approach": FINAL_APPROACHES,
+    "execution": EXECUTIONS,
 }
 
 

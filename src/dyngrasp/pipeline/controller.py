@@ -51,6 +51,7 @@ from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
+from dyngrasp.planning.waypoint_execution import stepped, waypoint_times
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik, solve_ik_path
 
@@ -533,6 +534,7 @@ class DynamicGraspController:
         status = Status.PLAN_FAILED
         if result.path is not None:
             traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
+            traj = self._as_executed(traj, result.path)
             t_part = self._lap("retime", t_part)
             status = Status.TRACKING
             if not self._trajectory_free(traj) or not self._rest_free(traj):
@@ -543,6 +545,20 @@ class DynamicGraspController:
         if traj is not None:
             self.previous_path = result.path
         return status, traj
+
+    def _as_executed(self, traj: JointTrajectory, path: np.ndarray) -> JointTrajectory:
+        """The retimed ``traj`` of ``path`` as the arm will execute it
+        (:attr:`ControllerConfig.execution`)."""
+        if self.cfg.execution == "timed":
+            return traj
+        original = self.robot.original
+        if original is None:
+            raise DyngraspError(
+                f"execution waypoints needs {self.robot.name}'s original planner, which only "
+                "the UR5 and the Mico have: use execution timed"
+            )
+        times = waypoint_times(traj, path, original.plan_states, original.plan_segment_rad)
+        return stepped(traj, times)
 
     def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
         """Is the arm, resting at the trajectory's end for ``rest_s`` (default
@@ -717,9 +733,10 @@ class DynamicGraspController:
         linear between them) and the hold.
 
         The original commanded the pre-grasp IK as its first waypoint (the arm, within
-        CANGRASP, was about there); here the arm gets there at its velocity limits, at
-        most ``align_fraction`` of the approach, and the grasp is still reached
-        ``approach_horizon_s`` after the start. Consecutive configurations may differ by
+        CANGRASP, was about there), as here under ``execution`` waypoints; under timed
+        execution the arm gets there at its velocity limits, in at most
+        ``align_fraction`` of the approach. The grasp is reached ``approach_horizon_s``
+        after the start. Consecutive configurations may differ by
         at most ``4 max_waypoint_jump_rad`` (2 rad, the original's limit)."""
         cfg = self.cfg
         g = self.current
@@ -739,6 +756,8 @@ class DynamicGraspController:
         if qs is None:
             return None
         speed = np.max(np.abs(qs[0] - q0) / self.robot.max_velocity)
+        if cfg.execution == "waypoints":
+            speed = 0.0
         t_pre = min(max(float(speed), EXECUTION_DT), cfg.align_fraction * cfg.approach_horizon_s)
         approach = [t_pre, cfg.approach_horizon_s, cfg.approach_horizon_s + follow]
         times = np.array([0.0, *approach, *(approach[-1] + np.array(lift_times))])

@@ -32,12 +32,17 @@ CLOSE_EXTRA_S = 0.1
 class OriginalExecution:
     """How the original system (ROS + MoveIt, ``REFERENCE.md``) executed this arm's
     motions: the joint velocity (rad/s) and acceleration (rad/s^2) its trajectories were
-    timed with, and the joint tolerance (rad) of its CANGRASP's joint-space test (every
-    arm joint this close to the planned pre-grasp IK)."""
+    timed with, the joint tolerance (rad) of its CANGRASP's joint-space test (every arm
+    joint this close to the planned pre-grasp IK), and the waypoints its planner returned
+    (:mod:`dyngrasp.planning.waypoint_execution`): ``plan_states`` evenly spaced states
+    (CHOMP; 0: not that planner), else the path's vertices interpolated to about one state
+    per ``plan_segment_rad`` of L1 joint distance (OMPL)."""
 
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
     cangrasp_joint_tol_rad: float
+    plan_states: int = 0
+    plan_segment_rad: float = 0.0
 
 
 @dataclass(eq=False)
