@@ -16,6 +16,7 @@ from dyngrasp.pipeline.rankers import (
     MotionAwareRanker,
     RandomRanker,
     ReachabilityRanker,
+    ScoredRanker,
     merge_top,
 )
 from dyngrasp.robots import get_robot
@@ -140,3 +141,34 @@ def test_a_ranking_carries_the_scores_that_ordered_it():
         np.testing.assert_array_equal(alone.indices, ranker.rank(grasps, pose, vel, rng))
         assert np.all(np.diff(alone.scores[ranker.score_name]) <= 0)  # best first
     assert RandomRanker().ranked(grasps, pose, vel, rng).scores == {}
+
+
+class _Scores(ScoredRanker):
+    """A ranking by fixed scores."""
+
+    def __init__(self, values, name: str) -> None:
+        self.values, self.score_name = np.asarray(values, float), name
+
+    def scores(self, grasps, obj, velocity) -> np.ndarray:
+        return self.values
+
+
+def test_merging_by_halves_is_the_originals_union_of_top_fives():
+    """The top 5 by the first score, and of the top 5 by the second only those above
+    0.5, each grasp once: fewer than 10 where they overlap or the second scores low."""
+    n = 20
+    first = _Scores(np.arange(n, 0, -1), "reachability")  # 0, 1, 2, ... best first
+    quality = np.zeros(n)
+    quality[[3, 12, 13, 14, 15]] = [0.9, 0.8, 0.7, 0.6, 0.4]  # 3 overlaps; 15 is below
+    second = _Scores(quality, "motion_aware")
+    grasps, pose, vel = None, Pose((0.5, 0.0, 0.0)), np.zeros(3)
+    rng = np.random.default_rng(0)
+    halves = MergedRanker([first, second], halves=True).rank(grasps, pose, vel, rng)
+    assert sorted(halves.tolist()) == [0, 1, 2, 3, 4, 12, 13, 14]
+    alternate = MergedRanker([first, second]).rank(grasps, pose, vel, rng)
+    assert len(alternate) == 10 and 15 in alternate.tolist()
+    rm = get_method("rm").make_ranker(get_robot("ur5"), "sugar_box", "halves")
+    assert isinstance(rm, MergedRanker) and rm.halves
+    assert get_method("reach").make_ranker(get_robot("ur5"), "sugar_box", "halves").charged
+    with pytest.raises(DyngraspError, match="unknown merge"):
+        get_method("rm").make_ranker(get_robot("ur5"), "sugar_box", "thirds")

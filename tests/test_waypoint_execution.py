@@ -1,76 +1,91 @@
-"""Plans played as the original played its planner's waypoints
-(:mod:`dyngrasp.planning.waypoint_execution`)."""
+"""Plans played as the original played MoveIt's (:mod:`dyngrasp.planning.waypoint_execution`):
+OMPL's waypoints, MoveIt's time parameterisation, one target per physics step."""
 
 import numpy as np
 import pytest
 
-from dyngrasp.planning.path_retime import retime_path
-from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
-from dyngrasp.planning.waypoint_execution import stepped, waypoint_times
+from dyngrasp.planning.trajectory import EXECUTION_DT
+from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
 from dyngrasp.robots import get_robot
 
 MICO = get_robot("mico").moving_at("original")
 UR5 = get_robot("ur5").moving_at("original")
+V = np.full(6, 0.35)
+A = np.full(6, 1.0)
 
 
-def _straight(robot, length_rad: float, t0: float = 3.0) -> tuple[JointTrajectory, np.ndarray]:
-    """A rest-to-rest retimed move of every joint by ``length_rad`` from home."""
-    path = np.array([robot.home, robot.home + length_rad])
-    return retime_path(t0, path, np.zeros(robot.dof), robot), path
+def test_the_interpolation_spacing_is_a_hundredth_of_the_joint_space_extent():
+    assert UR5.original.plan_segment_rad == pytest.approx(0.01 * 22 * np.pi)
+    # four continuous joints of 2 pi, joints 2 and 3 over 260 and 290 degrees
+    assert MICO.original.plan_segment_rad == pytest.approx(0.01 * (8 * np.pi + np.radians(550)))
+
+
+def test_ompl_keeps_the_vertices_and_spreads_states_by_length():
+    path = np.zeros((3, 6))
+    path[1, 0], path[2, 0] = 1.0, 4.0  # edges of L1 length 1 and 3
+    states = ompl_states(path, 0.5)  # 8 states in all
+    assert len(states) == 8
+    for vertex in path:
+        assert np.any(np.all(np.isclose(states, vertex), axis=1))
+    assert np.all(np.diff(states[:, 0]) > 0)
+    steps = np.diff(states[:, 0])
+    assert steps.max() - steps.min() < 0.2  # about evenly spaced along the path
+    # a short move stays one segment; a path already denser than asked is kept
+    short = np.array([np.zeros(6), np.full(6, 0.02)])
+    np.testing.assert_array_equal(ompl_states(short, MICO.original.plan_segment_rad), short)
+    dense = np.linspace(0, 1, 20)[:, None] * np.ones(6)
+    np.testing.assert_array_equal(ompl_states(dense, 10.0), dense)
+
+
+@pytest.mark.parametrize("dq", [0.01, 0.1, 0.5])
+def test_a_one_segment_plan_starts_at_full_speed(dq):
+    """MoveIt times one segment of ``dq`` at max(dq / v, sqrt(dq / a)): faster than a
+    rest-to-rest profile within the same limits (2 sqrt(dq / a) when it never cruises)."""
+    states = np.array([np.zeros(6), np.r_[dq, np.zeros(5)]])
+    (dt,) = iptp_durations(states, V, A)
+    expected = max(dq / 0.35, np.sqrt(dq / 1.0))
+    assert dt == pytest.approx(expected, rel=0.02)
+    rest_to_rest = 2 * np.sqrt(dq) if dq < 0.35**2 else dq / 0.35 + 0.35
+    assert dt < rest_to_rest
+
+
+def test_durations_respect_the_velocity_limit_and_ramp_at_the_ends():
+    states = np.linspace(0, 1.0, 21)[:, None] * np.ones(6)
+    dts = iptp_durations(states, V, A)
+    assert np.all(0.05 / dts <= 0.35 + 1e-9)  # every segment within the velocity limit
+    assert dts[0] > 1.5 * dts[10] and dts[-1] > 1.5 * dts[10]  # slower at both ends
+    assert dts[10] == pytest.approx(0.05 / 0.35, rel=1e-6)  # cruising in the middle
+    # moving on already, the first segment needs no ramp
+    moving = iptp_durations(states, V, A, start_velocity=np.full(6, 0.35))
+    assert moving[0] < dts[0]
 
 
 def test_segments_take_a_step_less_and_short_ones_none():
-    """Waypoints 2.5, 1.5 and 3.5 steps apart: the first segment plays 2 - 1 targets, the
-    second none (its 1 is dropped), the last all its 3, and the plan ends at the goal."""
-    q = np.linspace(0.0, 1.0, 300)[:, None] * np.ones(6)
-    traj = JointTrajectory(0.0, EXECUTION_DT, q, np.zeros_like(q))
-    times = np.array([0.0, 2.5, 4.0, 7.5]) * EXECUTION_DT
-    out = stepped(traj, times)
-    wp = np.array([traj.sample(t)[0] for t in times[:-1]] + [traj.goal])
-    np.testing.assert_allclose(out.positions, np.vstack([wp[0], np.linspace(wp[2], wp[3], 3)]))
-    assert out.t0 == traj.t0 and out.dt == EXECUTION_DT
-    np.testing.assert_allclose(
-        out.velocities[0], (out.positions[1] - out.positions[0]) / EXECUTION_DT
-    )
+    """Segments of 2.5, 1.5 and 3.5 steps: the first plays 2 - 1 targets, the second none
+    (its one is dropped), the last all its 3, ending at the goal."""
+    states = np.arange(4)[:, None] * np.ones((1, 6))
+    out = stepped(5.0, states, np.array([2.5, 1.5, 3.5]) * EXECUTION_DT)
+    expected = np.vstack([states[0], np.linspace(states[2], states[3], 3)])
+    np.testing.assert_allclose(out.positions, expected)
+    assert out.t0 == 5.0 and out.dt == EXECUTION_DT
+    first = (out.positions[1] - out.positions[0]) / EXECUTION_DT
+    np.testing.assert_allclose(out.velocities[0], first)
     assert not out.velocities[-1].any()
 
 
-@pytest.mark.parametrize(("length_rad", "faster_than"), [(0.05, 0.3), (0.2, 0.5), (1.0, 0.9)])
-def test_chomp_plans_of_short_moves_run_much_faster_than_timed(length_rad, faster_than):
-    """101 states per plan (the Mico's CHOMP): a short move's segments are mostly under
-    two steps, so it runs in a fraction of its timed duration; a long one nearly as timed."""
-    traj, path = _straight(MICO, length_rad)
-    times = waypoint_times(traj, path, MICO.original.plan_states)
-    assert len(times) == 101
-    assert times[0] == pytest.approx(traj.t0) and times[-1] == pytest.approx(traj.end_time)
-    assert np.all(np.diff(times) >= 0)
-    out = stepped(traj, times)
-    np.testing.assert_allclose(out.positions[0], traj.positions[0])
-    np.testing.assert_allclose(out.positions[-1], traj.goal)
-    assert out.duration < faster_than * traj.duration
-    # the waypoints lie on the timed trajectory, in its order
-    progress = np.abs(out.positions - traj.positions[0]).max(axis=1)
-    assert np.all(np.diff(progress) >= -1e-12)
+def test_a_short_chain_of_segments_runs_faster_than_timed():
+    """Many segments under two steps each (a dense path moved slowly) play in a fraction
+    of their timed duration: the jumps are left to the motors."""
+    states = np.linspace(0, 0.2, 101)[:, None] * np.ones(6)
+    dts = iptp_durations(states, V, A)
+    out = stepped(0.0, states, dts)
+    np.testing.assert_allclose(out.positions[0], states[0])
+    np.testing.assert_allclose(out.positions[-1], states[-1])
+    assert out.duration < 0.6 * dts.sum()
+    assert np.all(np.diff(out.positions[:, 0]) >= 0)
 
 
-def test_ompl_paths_keep_their_vertices_and_run_about_as_timed():
-    """The UR5's OMPL interpolation: one state per 0.01 of the joint space's L1 extent
-    (0.69 rad), the path's vertices kept; its few long segments lose a step each."""
-    assert UR5.original.plan_segment_rad == pytest.approx(0.01 * 22 * np.pi)
-    corner = UR5.home + np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0])
-    path = np.array([UR5.home, corner, corner + np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0])])
-    traj = retime_path(0.0, path, np.zeros(6), UR5)
-    times = waypoint_times(traj, path, 0, UR5.original.plan_segment_rad)
-    assert len(times) == 3  # 1.1 rad of L1 length: two states, and the corner kept
-    q_mid = traj.sample(times[1])[0]
-    assert np.abs(q_mid - corner).max() < 0.02  # the blended corner
-    out = stepped(traj, times)
-    assert traj.duration - 4 * EXECUTION_DT <= out.duration <= traj.duration
-    assert stepped(traj, waypoint_times(traj, path, 0, 0.1)).positions.shape[0] > 0
-    assert len(waypoint_times(traj, path, 0, 0.1)) == 12  # 1.1 / 0.1 states, by length
-
-
-def test_a_trajectory_at_rest_stays_where_it_is():
-    traj = JointTrajectory.hold(MICO.home, t0=2.0)
-    out = stepped(traj, waypoint_times(traj, np.array([MICO.home, MICO.home]), 101))
+def test_a_plan_that_does_not_move_stays_where_it_is():
+    states = np.array([MICO.home, MICO.home])
+    out = stepped(2.0, states, iptp_durations(states, V, A))
     np.testing.assert_allclose(out.positions, MICO.home[None])

@@ -38,6 +38,7 @@ from dyngrasp.pipeline.config import (
     RANK_CHARGES,
     ControllerConfig,
 )
+from dyngrasp.pipeline.rankers import MERGES
 
 #: Task layouts (the ``task_layout`` option): "all-around", the paper's text; "original",
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
@@ -331,11 +332,20 @@ OPTIONS: tuple[Option, ...] = (
         "execution",
         str,
         ControllerConfig.execution,
-        "how planned motions run: as timed, or as the original played its planner's "
-        "waypoints, one target per physics step with each segment a step short (a plan of "
-        "many short segments runs faster than timed; the motors close the jumps)",
+        "how planned motions run: retimed time-optimally from the arm's velocity, or as the "
+        "original played its planner's waypoints (OMPL's interpolation, MoveIt's time "
+        "parameterisation, one target per physics step, each segment a step short)",
         choices=EXECUTIONS,
         controller=True,
+    ),
+    Option(
+        "rm_merge",
+        str,
+        MERGES[0],
+        "how rm merges its reachability and motion-aware rankings: in turn until 10 "
+        "distinct grasps, or as the original did, the top 5 of each, the motion-aware "
+        "ones only above 0.5 (fewer than 10 where they overlap)",
+        choices=MERGES,
     ),
     Option(
         "kf_tuning",
@@ -427,6 +437,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "pick_cost": "both",
         "final_approach": "joint-linear",
         "execution": "waypoints",
+        "rm_merge": "halves",
         "kf_tuning": "original",
         "ablation_base": "reach",
         "knock_over": "continue",

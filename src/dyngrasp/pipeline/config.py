@@ -93,10 +93,11 @@ class ControllerConfig:
     #: to the grasp IK at the pose predicted that far ahead, close while holding still,
     #: lift.
     final_approach: str = "follow"
-    #: How planned tracking motions are executed: "timed", as retimed; "waypoints", as
-    #: the original played its planner's waypoints (each segment a step short, segments
-    #: under two steps skipped: :mod:`dyngrasp.planning.waypoint_execution`), and the
-    #: joint-linear approach's first target, the pre-grasp IK, commanded at once.
+    #: How planned tracking motions are executed: "timed", retimed time-optimally from
+    #: the arm's velocity; "waypoints", as the original played its planner's waypoints
+    #: (OMPL's interpolation, MoveIt's time parameterisation, one target per physics step
+    #: with each segment a step short: :mod:`dyngrasp.planning.waypoint_execution`), and
+    #: the joint-linear approach's first target, the pre-grasp IK, commanded at once.
     execution: str = "timed"
 
 

@@ -51,7 +51,7 @@ from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
-from dyngrasp.planning.waypoint_execution import stepped, waypoint_times
+from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik, solve_ik_path
 
@@ -533,8 +533,7 @@ class DynamicGraspController:
         traj = None
         status = Status.PLAN_FAILED
         if result.path is not None:
-            traj = retime_path(t_apply, result.path, v0, self.robot, scene=self.scene)
-            traj = self._as_executed(traj, result.path)
+            traj = self._timed(t_apply, result.path, v0)
             t_part = self._lap("retime", t_part)
             status = Status.TRACKING
             if not self._trajectory_free(traj) or not self._rest_free(traj):
@@ -546,19 +545,22 @@ class DynamicGraspController:
             self.previous_path = result.path
         return status, traj
 
-    def _as_executed(self, traj: JointTrajectory, path: np.ndarray) -> JointTrajectory:
-        """The retimed ``traj`` of ``path`` as the arm will execute it
-        (:attr:`ControllerConfig.execution`)."""
+    def _timed(self, t0: float, path: np.ndarray, v0: np.ndarray) -> JointTrajectory:
+        """The planned ``path`` as the arm will execute it from ``t0`` (s), moving at
+        ``v0`` (rad/s) then (:attr:`ControllerConfig.execution`): retimed, or played as
+        the original played its planner's waypoints."""
         if self.cfg.execution == "timed":
-            return traj
+            return retime_path(t0, path, v0, self.robot, scene=self.scene)
         original = self.robot.original
         if original is None:
             raise DyngraspError(
                 f"execution waypoints needs {self.robot.name}'s original planner, which only "
                 "the UR5 and the Mico have: use execution timed"
             )
-        times = waypoint_times(traj, path, original.plan_states, original.plan_segment_rad)
-        return stepped(traj, times)
+        states = ompl_states(path, original.plan_segment_rad)
+        robot = self.robot
+        durations = iptp_durations(states, robot.max_velocity, robot.max_acceleration, v0)
+        return stepped(t0, states, durations)
 
     def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
         """Is the arm, resting at the trajectory's end for ``rest_s`` (default

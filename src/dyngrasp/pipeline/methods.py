@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 from dyngrasp.errors import DyngraspError
 from dyngrasp.grasps import GraspSet
 from dyngrasp.pipeline.config import check_overrides
-from dyngrasp.pipeline.rankers import RANKERS, GraspRanker
+from dyngrasp.pipeline.rankers import MERGES, RANKERS, GraspRanker, MergedRanker
 from dyngrasp.robots import RobotSpec
 
 
@@ -122,10 +122,18 @@ class Method:
         """The grasp set this method uses for ``object_name`` and ``robot``."""
         return GRASP_SOURCES[self.grasps](object_name, robot, object_kind)
 
-    def make_ranker(self, robot: RobotSpec, object_name: str) -> GraspRanker:
+    def make_ranker(
+        self, robot: RobotSpec, object_name: str, merge: str = MERGES[0]
+    ) -> GraspRanker:
         """This method's ranker (loading the robot's reachability map and the object's
-        motion-aware model as it needs)."""
-        return RANKERS[self.ranking].make(robot, object_name)
+        motion-aware model as it needs); a merged ranking merges as ``merge`` says
+        (:data:`~dyngrasp.pipeline.rankers.MERGES`)."""
+        ranker = RANKERS[self.ranking].make(robot, object_name)
+        if merge not in MERGES:
+            raise DyngraspError(f"unknown merge {merge!r}: choose one of {', '.join(MERGES)}")
+        if merge == "halves" and isinstance(ranker, MergedRanker):
+            ranker = MergedRanker(ranker.rankers, halves=True)
+        return ranker
 
     @property
     def loads(self) -> set[str]:

@@ -11,7 +11,9 @@ cycle's record.
 * :class:`ReachabilityRanker`: by the reachability map's value at each grasp's TCP pose;
 * :class:`MotionAwareRanker`: by the motion-aware quality network at the estimated motion;
 * :class:`MergedRanker`: the first ``size`` distinct grasps taking from several rankings
-  in turn (``rm``: the top 5 of each, filled to 10 when they overlap);
+  in turn (``rm``: the top 5 of each, filled to 10 when they overlap), or, as the
+  original merged them, the top half of each, the second's only where it scores above
+  :data:`HALVES_MIN_SCORE` (fewer than 10 when they overlap);
 * :class:`RandomRanker`: ``size`` grasps drawn at random each cycle (the baseline);
 * :class:`FixedRandomRanker`: ``size`` grasps drawn at random once per trial;
 * :class:`AllGrasps`: every grasp, in database order.
@@ -33,6 +35,12 @@ from dyngrasp.robots import RobotSpec
 
 #: Grasps a cycle tries (the paper: 10), and the batch ``more_grasps`` takes down a ranking.
 FILTER_SIZE = 10
+#: The original's merge of two rankings (:class:`MergedRanker` ``halves``) kept the second
+#: ranking's (the motion-aware quality's) top half only where it scored above this.
+HALVES_MIN_SCORE = 0.5
+#: How ``rm`` merges its rankings (the ``rm_merge`` option): "alternate", in turn until
+#: ``size`` distinct; "halves", the original's.
+MERGES = ("alternate", "halves")
 
 
 @dataclass(frozen=True)
@@ -153,12 +161,17 @@ class MotionAwareRanker(ScoredRanker):
 
 
 class MergedRanker(GraspRanker):
-    """The first ``size`` distinct grasps, taking from each ranking in turn."""
+    """The first ``size`` distinct grasps, taking from each ranking in turn; with
+    ``halves``, the top ``size // 2`` of the first ranking and those of the second's top
+    ``size // 2`` scoring above :data:`HALVES_MIN_SCORE`, without repeats."""
 
     charged = True
 
-    def __init__(self, rankers: list[ScoredRanker]) -> None:
+    def __init__(self, rankers: list[ScoredRanker], halves: bool = False) -> None:
+        if halves and len(rankers) != 2:
+            raise ValueError("merging by halves takes two rankings")
         self.rankers = rankers
+        self.halves = halves
 
     def rank(self, grasps, pose, velocity, rng, size: int = FILTER_SIZE) -> np.ndarray:
         return self.ranked(grasps, pose, velocity, rng, size).indices
@@ -167,7 +180,12 @@ class MergedRanker(GraspRanker):
         """The merged indices with every ranker's score of each of them."""
         obj = pose.matrix()
         scores = [np.asarray(r.scores(grasps, obj, velocity)) for r in self.rankers]
-        idx = merge_top([_order(s) for s in scores], size)
+        if self.halves:
+            first, second = (_order(s)[: size // 2] for s in scores)
+            second = second[scores[1][second] > HALVES_MIN_SCORE]
+            idx = merge_top([first, second], size)
+        else:
+            idx = merge_top([_order(s) for s in scores], size)
         return Ranking(
             idx, {r.score_name: s[idx] for r, s in zip(self.rankers, scores, strict=True)}
         )

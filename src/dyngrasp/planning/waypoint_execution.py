@@ -1,25 +1,27 @@
-"""Executing a timed trajectory as the original system executed MoveIt's plans.
+"""Executing a planned path as the original system executed MoveIt's plans.
 
-The original (``REFERENCE.md``, "How the original executed motions") received each plan
-from MoveIt as a list of timed waypoints and played it one position target per 1/240 s
-physics step: segment ``k``, of duration ``dt_k``, became ``np.linspace(q_k, q_k+1, n_k)``
-with ``n_k = floor(240 dt_k)`` points, of which every segment but the last dropped its
-final point (the next segment starts there). A segment shorter than 2/240 s therefore
-took no step at all, and every other one took a step less than planned, so a plan of many
-short segments ran much faster than its timing: the joint motors, under position control
-at their force limits, then close the jumps between targets as fast as they can.
+The original (``REFERENCE.md``, "How the original executed motions"; its Table I runs
+planned with OMPL through MoveIt) turned each plan into motion in three steps, each
+modelled here:
 
-How many waypoints a plan had depended on the planner:
-
-- CHOMP (the Mico's runs) returns a fixed number of states, 101 (its trajectory of 3 s
-  discretised every 0.03 s), whatever the path's length;
-- OMPL (the UR5's) keeps its path's vertices and interpolates states so that the count is
-  at least ``length / segment`` (``segment`` = 0.01 of the joint space's extent, the sum
-  of the joints' ranges) and at least 2.
-
-:func:`waypoint_times` places those waypoints on a timed trajectory (our retimed one
-stands in for MoveIt's time parameterisation: both are time-optimal within the same
-limits) and :func:`stepped` plays them as the original did.
+1. **Waypoints** (:func:`ompl_states`). OMPL kept the solution path's vertices and
+   interpolated it to ``max(2, round(length / segment))`` states in all, each edge getting
+   states in proportion to its length; ``segment`` is 0.01 of the joint space's extent
+   (the sum of the joints' ranges; 2 pi for a continuous joint) and lengths are L1 joint
+   distances. A short replan is therefore one straight segment.
+2. **Timing** (:func:`iptp_durations`). MoveIt's iterative parabolic time
+   parameterisation: each segment as long as its fastest joint needs at the velocity
+   limit, then segments around any waypoint whose finite-difference acceleration
+   (``2 (v2 - v1) / (dt1 + dt2)``, zero velocity before the start unless given, zero
+   after the end) exceeds a joint's limit are stretched, forward and backward, until none
+   does. A one-segment plan of ``dq`` takes ``max(dq / v, sqrt(dq / a))``: it starts at
+   full speed, where a rest-to-rest profile within the same limits needs
+   ``2 sqrt(dq / a)``.
+3. **Playing** (:func:`stepped`). One position target per 1/240 s physics step: segment
+   ``k`` of duration ``dt_k`` became ``np.linspace(q_k, q_k+1, n_k)``, ``n_k = floor(240
+   dt_k)``, every segment but the last dropping its final point (the next starts there).
+   The joint motors, under position control at their force limits, then close any jump
+   between targets as fast as they can.
 """
 
 from __future__ import annotations
@@ -28,65 +30,114 @@ import numpy as np
 
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
+#: MoveIt's time parameterisation: at most this many passes, each segment growing by at
+#: most this much (s) per pass, by factors of this while searching for a feasible time.
+IPTP_MAX_ITERATIONS = 100
+IPTP_MAX_TIME_CHANGE_S = 0.01
+IPTP_GROWTH = 1.01
 
-def waypoint_times(
-    traj: JointTrajectory,
-    path: np.ndarray,
-    states: int = 0,
-    segment_rad: float = 0.0,
+
+def ompl_states(path: np.ndarray, segment_rad: float) -> np.ndarray:
+    """The waypoints OMPL's interpolation makes of ``path`` (K, dof): its vertices, and
+    evenly spaced states on each edge until there are about ``length / segment_rad``
+    (L1, rad) in all, shared among the edges in proportion to their lengths."""
+    path = np.asarray(path, float)
+    lengths = np.abs(np.diff(path, axis=0)).sum(axis=1)
+    total = float(lengths.sum())
+    count = max(2, int(np.floor(0.5 + total / segment_rad))) if segment_rad > 0 else 0
+    if count <= len(path) or total <= 0:
+        return path.copy()
+    states = [path[:1]]
+    left, remaining = count, total
+    for k, length in enumerate(lengths):
+        last = k == len(lengths) - 1
+        inner = left - 2 if last else int(np.floor(0.5 + left * length / remaining)) - 1
+        inner = max(0, inner)
+        f = np.arange(1, inner + 2)[:, None] / (inner + 1)
+        states.append(path[k] + f * (path[k + 1] - path[k]))
+        left -= inner + 1
+        remaining -= length
+    return np.concatenate(states)
+
+
+def _grown(dq1: float, dq2: float, dt1: float, dt2: float, a_max: float, second: bool) -> float:
+    """The first (``second`` False) or second segment's duration grown by
+    :data:`IPTP_GROWTH` until the acceleration at their joint is within ``a_max``."""
+    for _ in range(10_000):
+        a = 2.0 * (dq2 / dt2 - dq1 / dt1) / (dt1 + dt2)
+        if abs(a) <= a_max:
+            break
+        if second:
+            dt2 *= IPTP_GROWTH
+        else:
+            dt1 *= IPTP_GROWTH
+    return dt2 if second else dt1
+
+
+def iptp_durations(
+    states: np.ndarray,
+    max_velocity: np.ndarray,
+    max_acceleration: np.ndarray,
+    start_velocity: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Times (s, absolute) of the planner's waypoints along ``traj``.
+    """Segment durations (s) MoveIt's iterative parabolic time parameterisation gives the
+    waypoints ``states`` (K, dof) within the joint limits (rad/s, rad/s^2), starting at
+    ``start_velocity`` (rad/s; None: at rest) and ending at rest."""
+    q = np.asarray(states, float)
+    n = len(q)
+    if n < 2:
+        return np.zeros(0)
+    dq = np.diff(q, axis=0)
+    dt = np.max(np.abs(dq) / max_velocity, axis=1)
+    dt = np.maximum(dt, 1e-6)
+    for _ in range(IPTP_MAX_ITERATIONS):
+        updates = 0
+        for backwards in (False, True):
+            for j in range(q.shape[1]):
+                a_max = float(max_acceleration[j])
+                for count in range(n):
+                    i = n - 1 - count if backwards else count
+                    if i == 0:
+                        d1, d2, t1, t2 = 0.0, dq[0, j], dt[0], dt[0]
+                    elif i < n - 1:
+                        d1, d2, t1, t2 = dq[i - 1, j], dq[i, j], dt[i - 1], dt[i]
+                    else:
+                        d1, d2, t1, t2 = dq[i - 1, j], 0.0, dt[i - 1], dt[i - 1]
+                    v1 = d1 / t1
+                    if i == 0 and start_velocity is not None:
+                        v1 = float(start_velocity[j])
+                    a = 2.0 * (d2 / t2 - v1) / (t1 + t2)
+                    if abs(a) <= a_max + 1e-9:
+                        continue
+                    if not backwards and i < n - 1:
+                        found = _grown(d1, d2, t1, t2, a_max, second=True)
+                        dt[i] = min(t2 + IPTP_MAX_TIME_CHANGE_S, found)
+                        updates += 1
+                    elif backwards and i > 0:
+                        found = _grown(d1, d2, t1, t2, a_max, second=False)
+                        dt[i - 1] = min(t1 + IPTP_MAX_TIME_CHANGE_S, found)
+                        updates += 1
+        if updates == 0:
+            break
+    return dt
 
-    ``states`` > 0: that many waypoints evenly spaced in arc length (CHOMP). Otherwise the
-    vertices of ``path`` (K, dof), the planned polyline ``traj`` follows, with states
-    added to its edges in proportion to their length until there are about ``length /
-    segment_rad`` (L1 joint distance, rad) in all (OMPL's interpolation)."""
-    q = traj.positions
-    ds = np.linalg.norm(np.diff(q, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(ds)])
-    times = traj.t0 + traj.dt * np.arange(len(q))
-    total = float(s[-1])
-    if total <= 0.0:
-        return np.array([traj.t0, traj.end_time])
-    if states > 0:
-        targets = np.linspace(0.0, total, max(2, states))
-    else:
-        path = np.asarray(path, float)
-        edges = np.diff(path, axis=0)
-        l1 = np.abs(edges).sum(axis=1)
-        l2 = np.linalg.norm(edges, axis=1)
-        pieces = np.ones(len(edges), int)
-        if segment_rad > 0 and l1.sum() > 0:
-            count = max(2, int(np.floor(0.5 + l1.sum() / segment_rad)))
-            pieces = np.maximum(1, np.floor(0.5 + count * l1 / l1.sum())).astype(int)
-        # the trajectory is shorter than the polyline by its corner blends: scale
-        scale = total / max(float(l2.sum()), 1e-12)
-        bounds = np.concatenate([[0.0], np.cumsum(l2)]) * scale
-        parts = [
-            np.linspace(bounds[k], bounds[k + 1], pieces[k] + 1)[:-1] for k in range(len(edges))
-        ]
-        targets = np.concatenate([*parts, [total]])
-    # arc length is non-decreasing in time; a trajectory at rest keeps the first time
-    return np.interp(targets, s, times)
 
-
-def stepped(traj: JointTrajectory, times: np.ndarray) -> JointTrajectory:
-    """``traj`` as the original played it: its positions at ``times`` (the waypoints),
-    segment ``k`` over ``floor(dt_k / EXECUTION_DT)`` steps of which every segment but the
-    last drops its final one, then the goal (where the last segment fell short of it);
-    the first position is the waypoint the trajectory starts at. Velocities are the steps'
-    differences (rad/s), zero at the end."""
-    times = np.asarray(times, float)
-    wp = np.array([traj.sample(t)[0] for t in times])
-    wp[-1] = traj.goal
-    counts = np.floor(np.diff(times) / EXECUTION_DT + 1e-9).astype(int)
-    pieces = []
+def stepped(t0: float, states: np.ndarray, durations: np.ndarray) -> JointTrajectory:
+    """The waypoints ``states`` (K, dof), segment ``k`` lasting ``durations[k]`` (s), played
+    as the original played them from ``t0`` (s): segment ``k`` over ``floor(dt_k /
+    EXECUTION_DT)`` targets, every segment but the last dropping its final one, then the
+    goal where the last fell short of it. Velocities are the targets' differences (rad/s),
+    zero at the end."""
+    states = np.asarray(states, float)
+    counts = np.floor(np.asarray(durations, float) / EXECUTION_DT + 1e-9).astype(int)
+    pieces = [states[:1]]
     for k, n in enumerate(counts):
-        seg = np.linspace(wp[k], wp[k + 1], n) if n > 0 else np.empty((0, wp.shape[1]))
+        seg = np.linspace(states[k], states[k + 1], n) if n > 0 else states[:0]
         pieces.append(seg if k == len(counts) - 1 else seg[:-1])
     pos = np.concatenate(pieces)
-    if len(pos) == 0 or not np.array_equal(pos[-1], wp[-1]):
-        pos = np.vstack([pos, wp[-1:]])
+    pos = pos[1:] if len(pos) > 1 and np.array_equal(pos[0], pos[1]) else pos
+    if not np.array_equal(pos[-1], states[-1]):
+        pos = np.vstack([pos, states[-1:]])
     vel = np.zeros_like(pos)
     vel[:-1] = np.diff(pos, axis=0) / EXECUTION_DT
-    return JointTrajectory(traj.t0, EXECUTION_DT, pos, vel)
+    return JointTrajectory(t0, EXECUTION_DT, pos, vel)

@@ -33,16 +33,14 @@ class OriginalExecution:
     """How the original system (ROS + MoveIt, ``REFERENCE.md``) executed this arm's
     motions: the joint velocity (rad/s) and acceleration (rad/s^2) its trajectories were
     timed with, the joint tolerance (rad) of its CANGRASP's joint-space test (every arm
-    joint this close to the planned pre-grasp IK), and the waypoints its planner returned
-    (:mod:`dyngrasp.planning.waypoint_execution`): ``plan_states`` evenly spaced states
-    (CHOMP; 0: not that planner), else the path's vertices interpolated to about one state
-    per ``plan_segment_rad`` of L1 joint distance (OMPL)."""
+    joint this close to the planned pre-grasp IK), and the spacing (rad of L1 joint
+    distance) of the waypoints its planner interpolated paths to, 0.01 of the joint
+    space's extent (:mod:`dyngrasp.planning.waypoint_execution`)."""
 
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
     cangrasp_joint_tol_rad: float
-    plan_states: int = 0
-    plan_segment_rad: float = 0.0
+    plan_segment_rad: float
 
 
 @dataclass(eq=False)
