@@ -270,3 +270,40 @@ def test_the_first_touch_of_the_open_hand_is_recorded():
     assert touch["status"] in (None, "tracking") and touch["speed"] >= 0.0
     clean = run_trial(task, FAST)
     assert clean.success and clean.first_touch is None
+
+
+class _TargetKnockedDown(_TargetIntoTheHand):
+    """A test observer that, at simulated time ``at_s``, lays the target on its side
+    beside the pad, its centre ``drop_m`` lower than where it rode."""
+
+    def __init__(self, at_s: float, drop_m: float) -> None:
+        super().__init__(at_s)
+        self.drop_m = drop_m
+
+    def after_step(self, world) -> None:
+        from dyngrasp.bullet import pybullet as p
+
+        if not self.done and world.t >= self.at_s:
+            x, y, z = world.position(world.target)
+            side = p.getQuaternionFromEuler([np.pi / 2, 0.0, 0.0])
+            p.resetBasePositionAndOrientation(
+                world.target, [x, y, z - self.drop_m], side, physicsClientId=world.client
+            )
+            self.done = True
+
+
+@pytest.mark.parametrize(("drop_m", "ends"), [(0.05, True), (0.01, False)])
+def test_under_fall_a_tracked_target_that_falls_3_cm_ends_the_trial(drop_m, ends):
+    """``knock_over`` "fall" (the original's test): a knock-over alone lets the trial go
+    on, as under "continue"; the target's centre 3 cm below where it rode, while the arm
+    tracks, ends it as knocked over."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    opts = replace(FAST, knock_over="fall")
+    fall = run_trial(task, opts, observers=[_TargetKnockedDown(0.5, drop_m)])
+    assert fall.knocked_over_s is not None and fall.knocked_over_s <= 0.5 + 9 / 240
+    if ends:
+        assert (fall.success, fall.failure_reason) == (False, "knocked_over")
+        assert fall.sim_time_s == pytest.approx(fall.knocked_over_s, abs=1e-6)
+    else:
+        assert fall.sim_time_s > 1.0  # tipped, not fallen: it went on
+    assert run_trial(task, replace(FAST, knock_over="fall")).success

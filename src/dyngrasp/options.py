@@ -45,7 +45,7 @@ from dyngrasp.pipeline.rankers import MERGES
 TASK_LAYOUTS = ("all-around", "original")
 
 #: What knocking the target or an obstacle over does (the ``knock_over`` option).
-KNOCK_OVERS = ("stop", "continue")
+KNOCK_OVERS = ("stop", "continue", "fall")
 
 #: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`):
 #: by friction on every step, or carried while nothing is near (the default).
@@ -379,8 +379,10 @@ OPTIONS: tuple[Option, ...] = (
         "knock_over",
         str,
         KNOCK_OVERS[0],
-        "what knocking the target or an obstacle over does: ends the trial as a failure, or "
-        "the trial goes on and is judged by its final lift, as the original's were",
+        "what knocking the target or an obstacle over does: ends the trial as a failure; the "
+        "trial goes on and is judged by its final lift; or it goes on until the target, "
+        "while tracked, falls 3 cm below where it rested (the original's test, relative to "
+        "the pad here), which ends it as knocked over",
         choices=KNOCK_OVERS,
     ),
     Option(
@@ -440,7 +442,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "rm_merge": "halves",
         "kf_tuning": "original",
         "ablation_base": "reach",
-        "knock_over": "continue",
+        "knock_over": "fall",
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

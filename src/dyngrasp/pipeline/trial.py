@@ -294,7 +294,9 @@ def _drive(
     receives what :class:`TrialLog` says (checked every :data:`MONITOR_EVERY_STEPS`
     steps); under ``knock_over`` "continue" the trial goes on after a knock-over: it
     fails as ``knocked_over`` at its end unless its final lift succeeds or another
-    reason (a collision, the wall limit) stops it first. The
+    reason (a collision, the wall limit) stops it first; "fall" goes on likewise, but a
+    target that falls :data:`~dyngrasp.sim.judge.FALLEN_M` while tracked ends the trial
+    as ``knocked_over``. The
     ``observers`` are told of each observation, command and step (their time counts in
     the part they are called from)."""
     clock = time.perf_counter
@@ -304,7 +306,8 @@ def _drive(
     active = JointTrajectory.hold(world.robot.home)
     close_at = done_at = None
     was_lifted = False
-    go_on = opts.knock_over == "continue"
+    go_on = opts.knock_over in ("continue", "fall")
+    rest = judge.rest_height(world) if opts.knock_over == "fall" else None
     log = TrialLog() if log is None else log
     executing = latest = None
     limit = world.motion.duration
@@ -374,6 +377,11 @@ def _drive(
                         log.knocked_s = round(world.t, 6)
                     if go_on:
                         reason = None
+                if reason is None and rest is not None and done_at is None:
+                    if judge.fallen(world, rest):
+                        if log.knocked_s is None:
+                            log.knocked_s = round(world.t, 6)
+                        reason = "knocked_over"
                 if reason is not None:
                     return False, reason
                 if world.gripper_closed and judge.lifted(world):

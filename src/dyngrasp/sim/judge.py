@@ -40,6 +40,10 @@ OBSTACLE_TIP_RAD = np.deg2rad(20.0)
 OBSTACLE_SHIFT_M = 0.05
 #: Below this height (m) under the pad's top face the target has fallen off the pad.
 FELL_OFF_PAD_M = 0.02
+#: The original's test of a knocked-down target: its centre this far (m) below where it
+#: rested. Here relative to the pad's top face, so that a descending pad (z motion) is no
+#: fall.
+FALLEN_M = 0.03
 
 
 def original_verdict(row: dict) -> bool | None:
@@ -82,6 +86,18 @@ def monitor(world, target_in_hand: bool) -> str | None:
         if not (upright and on_pad):
             return "knocked_over"
     return None
+
+
+def rest_height(world) -> float:
+    """The target's centre above the pad's top face (m), to compare with later by
+    :func:`fallen`."""
+    return world.position(world.target)[2] - world.pad_top_z()
+
+
+def fallen(world, rest_height_m: float) -> bool:
+    """Has the target's centre fallen ``FALLEN_M`` below ``rest_height_m`` (its height above
+    the pad's top face when it rested, :func:`rest_height`)?"""
+    return rest_height(world) < rest_height_m - FALLEN_M
 
 
 def lifted(world) -> bool:
