@@ -690,6 +690,27 @@ def test_more_grasps_tries_further_batches_down_the_ranking(more_grasps):
         assert ctrl.stats.num_ik_calls == 2 * FILTER_SIZE
 
 
+def test_a_capped_search_goes_on_down_the_ranking_in_the_next_cycle():
+    """Three batches out of reach, the fourth reachable; one further batch per cycle:
+    each cycle tries the first batch and the next further one, and the third cycle finds
+    the grasp at rank 31."""
+    far = [top_grasp(FAR)] * (3 * FILTER_SIZE)
+    grasps = grasp_set(UR5, far + [top_grasp()])
+    ranker = FixedRanker(np.arange(3 * FILTER_SIZE + 1))
+    cfg = ControllerConfig(more_grasps=3, more_grasps_per_cycle=1)
+    ctrl = _fake_controller(grasps, ranker=ranker, config=cfg)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    calls, statuses = [], []
+    for t in (0.0, 0.5, 1.0):
+        before = ctrl.stats.num_ik_calls
+        statuses.append(ctrl.cycle(_at_home(t)).status)
+        calls.append(ctrl.stats.num_ik_calls - before)
+    nr = Status.NO_REACHABLE_GRASP
+    assert statuses == [nr, nr, Status.TRACKING] and ctrl.current == 3 * FILTER_SIZE
+    # two batches of 20 IK targets a cycle; the last cycle's second batch stops at 2
+    assert calls[:2] == [4 * FILTER_SIZE] * 2 and calls[2] == 2 * FILTER_SIZE + 2
+
+
 # ---------------------------------------------------------------------- no physics engine
 def test_the_controller_runs_without_pybullet():
     """In a fresh interpreter, importing the controller and running cycles over the fake

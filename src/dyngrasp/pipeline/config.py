@@ -72,6 +72,10 @@ class ControllerConfig:
     #: When no filtered grasp is feasible, try up to this many further batches of
     #: ``FILTER_SIZE`` grasps down the ranking (0: the paper, the filtered grasps only).
     more_grasps: int = 0
+    #: Of those further batches, try at most this many per cycle (0: all of them), the
+    #: next cycle going on down the ranking where this one stopped (its first batch, the
+    #: top ``FILTER_SIZE``, is tried in every cycle).
+    more_grasps_per_cycle: int = 0
     #: CANGRASP: "grasp", the paper's test (Sec. IV-A): the end effector within
     #: ``cangrasp_backoff_factor`` b of the planned *grasp* position and within
     #: ``cangrasp_angle_deg`` of its orientation, which with the hand at the pre-grasp

@@ -256,6 +256,8 @@ class DynamicGraspController:
         self.previous_path: np.ndarray | None = None
         self.arrival_s: float | None = None
         """When (s) the latest tracking trajectory reaches its pre-grasp ("intercept")."""
+        self._next_batch = 1
+        """The ranking's batch the next capped search goes on from (``more_grasps``)."""
         self.planner = SeededPlanner(
             scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
         )
@@ -405,7 +407,9 @@ class DynamicGraspController:
 
         The ranker's ``FILTER_SIZE`` grasps are tried; with ``more_grasps`` = k, the
         ranking is ``FILTER_SIZE * (k + 1)`` long and tried a batch of ``FILTER_SIZE`` at
-        a time until one has a reachable grasp."""
+        a time until one has a reachable grasp: the first batch, then at most
+        ``more_grasps_per_cycle`` further ones (all k where 0), from where the previous
+        cycle's search stopped."""
         obj = predicted.matrix()
         t_rank = time.perf_counter()
         velocity = self.predictor.velocity()
@@ -420,10 +424,11 @@ class DynamicGraspController:
         if self.ranker.charged or self.cfg.rank_charge == "every":
             self.clock.charge("rank", time.perf_counter() - t_rank)
         choice = None
-        for start in range(0, len(ranked) if extra else 1, FILTER_SIZE):
-            idx = ranked if not extra else ranked[start : start + FILTER_SIZE]
+        for batch in self._batches(len(ranked)):
+            idx = ranked[batch * FILTER_SIZE : (batch + 1) * FILTER_SIZE] if extra else ranked
             choice = self._pick_grasp(arm, obj, idx, predicted)
             if choice is not None:
+                self._next_batch = 1
                 break
         if choice is None:
             return Status.NO_REACHABLE_GRASP, None
@@ -437,6 +442,22 @@ class DynamicGraspController:
         trace.chosen, trace.pregrasp, trace.q_pre = g, self.planned_pregrasp, q_pre
         trace.grasp = obj @ self.grasps.grasps[g]
         return self._plan_to(arm, q_pre)
+
+    def _batches(self, n_ranked: int) -> list[int]:
+        """The ranking's batches (of ``FILTER_SIZE``) this cycle tries, in order: the
+        first, then the further ones from where the last unsuccessful search stopped,
+        at most ``more_grasps_per_cycle`` of them (every one where 0)."""
+        extra = self.cfg.more_grasps
+        if not extra:
+            return [0]
+        n = max(1, -(-n_ranked // FILTER_SIZE))
+        cap = self.cfg.more_grasps_per_cycle
+        if cap <= 0 or cap >= n - 1:
+            return list(range(n))
+        start = self._next_batch if 1 <= self._next_batch < n else 1
+        deeper = [1 + (start - 1 + k) % (n - 1) for k in range(cap)]
+        self._next_batch = 1 + (deeper[-1] % (n - 1))
+        return [0, *deeper]
 
     def _pick_grasp(self, arm: ArmState, obj: np.ndarray, idx: np.ndarray, pose: Pose):
         """PICKGRASP: (grasp index, pre-grasp IK, grasp IK) closest to the arm, or None.

@@ -199,6 +199,7 @@ METHODS: dict[str, Method] = {
                 ("guard_s", 1.0),
                 ("target_clearance_m", 0.003),
                 ("more_grasps", 9),
+                ("more_grasps_per_cycle", 2),
                 ("lift_over_rise", True),
             ),
         ),
