@@ -22,6 +22,7 @@ from controller_fakes import (
     tcp_config,
     top_grasp,
 )
+from dyngrasp.errors import DyngraspError
 from dyngrasp.geometry import Pose, angle_between_rotations, axis_angle_matrix, make_transform
 from dyngrasp.grasps import GraspSet
 from dyngrasp.grasps.database import load_grasp_database
@@ -709,6 +710,42 @@ def test_a_capped_search_goes_on_down_the_ranking_in_the_next_cycle():
     assert statuses == [nr, nr, Status.TRACKING] and ctrl.current == 3 * FILTER_SIZE
     # two batches of 20 IK targets a cycle; the last cycle's second batch stops at 2
     assert calls[:2] == [4 * FILTER_SIZE] * 2 and calls[2] == 2 * FILTER_SIZE + 2
+
+
+def test_waypoints_execution_plays_the_planned_path_as_the_original():
+    """Under ``execution`` waypoints a tracking motion is the planned path's OMPL states,
+    timed by MoveIt's parameterisation and played one target per step; a robot without
+    the original's planner is refused."""
+    from dataclasses import replace as replace_spec
+
+    from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
+
+    cfg = ControllerConfig(execution="waypoints")
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), config=cfg)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert cmd.status is Status.TRACKING
+    path = ctrl.previous_path
+    states = ompl_states(path, UR5.original.plan_segment_rad)
+    played = stepped(
+        cmd.trajectory.t0, states, iptp_durations(states, UR5.max_velocity, UR5.max_acceleration)
+    )
+    np.testing.assert_allclose(cmd.trajectory.positions, played.positions)
+    np.testing.assert_allclose(cmd.trajectory.goal, path[-1])
+    bare = replace_spec(UR5, original=None)
+    other = DynamicGraspController(
+        bare,
+        grasp_set(bare, [top_grasp()]),
+        make_predictor("none"),
+        FakeChecker(bare),
+        "cube",
+        CUBE_BOTTOM_Z,
+        seed=0,
+        config=cfg,
+    )
+    other.observe(0.0, Pose(CUBE_AT))
+    with pytest.raises(DyngraspError, match="execution waypoints needs"):
+        other.cycle(_at_home(0.0))
 
 
 # ---------------------------------------------------------------------- no physics engine
