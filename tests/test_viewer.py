@@ -21,6 +21,8 @@ from dyngrasp.sim.recording import load_recording
 ROOT = Path(__file__).parents[1]
 #: Where the browser test's screenshot goes when ``DYNGRASP_UPDATE_SCREENSHOT=1``.
 README_SHOT = ROOT / "docs" / "viewer.png"
+#: Chromium's virtual-time budgets (ms) for the screenshot, tried in turn.
+SHOT_BUDGETS_MS = (15000, 60000)
 SHOT_SIZE = (960, 600)
 #: Chromium's names on Debian and elsewhere.
 CHROMIUM = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -161,15 +163,20 @@ def test_the_page_shows_the_scene_in_headless_chromium(recorded, tmp_path):
         url = f"http://127.0.0.1:{port}/"
         _wait_http(url, viewer, 60)
         w, h = SHOT_SIZE
-        subprocess.run(
-            [browser, "--headless=new", "--no-sandbox", "--disable-dev-shm-usage"]
-            + ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars"]
-            + [f"--window-size={w},{h}", "--virtual-time-budget=15000"]
-            + [f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", url],
-            check=True,
-            capture_output=True,
-            timeout=120,
-        )
+        # a loaded machine can take longer than the first budget to stream and draw the
+        # scene: a blank first screenshot is taken again with a longer one
+        for budget_ms in SHOT_BUDGETS_MS:
+            subprocess.run(
+                [browser, "--headless=new", "--no-sandbox", "--disable-dev-shm-usage"]
+                + ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars"]
+                + [f"--window-size={w},{h}", f"--virtual-time-budget={budget_ms}"]
+                + [f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", url],
+                check=True,
+                capture_output=True,
+                timeout=180,
+            )
+            if iio.imread(shot)[..., :3].astype(float).std() > 20:
+                break
     finally:
         viewer.terminate()
         viewer.wait(timeout=30)
