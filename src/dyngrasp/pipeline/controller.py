@@ -579,9 +579,8 @@ class DynamicGraspController:
                 "the UR5 and the Mico have: use execution timed"
             )
         states = ompl_states(path, original.plan_segment_rad)
-        robot = self.robot
-        durations = iptp_durations(states, robot.max_velocity, robot.max_acceleration, v0)
-        return stepped(t0, states, durations)
+        limits = (self.robot.max_velocity, self.robot.max_acceleration)
+        return stepped(t0, states, iptp_durations(states, *limits, v0))
 
     def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
         """Is the arm, resting at the trajectory's end for ``rest_s`` (default
@@ -778,9 +777,10 @@ class DynamicGraspController:
         qs = self._cartesian_ik(q0, np.array(poses + lift_poses), max_jump_rad=jump)
         if qs is None:
             return None
-        speed = np.max(np.abs(qs[0] - q0) / self.robot.max_velocity)
         if cfg.execution == "waypoints":
-            speed = 0.0
+            speed = 0.0  # the pre-grasp IK commanded at once
+        else:
+            speed = np.max(np.abs(qs[0] - q0) / self.robot.max_velocity)
         t_pre = min(max(float(speed), EXECUTION_DT), cfg.align_fraction * cfg.approach_horizon_s)
         approach = [t_pre, cfg.approach_horizon_s, cfg.approach_horizon_s + follow]
         times = np.array([0.0, *approach, *(approach[-1] + np.array(lift_times))])

@@ -128,9 +128,9 @@ class Method:
         """This method's ranker (loading the robot's reachability map and the object's
         motion-aware model as it needs); a merged ranking merges as ``merge`` says
         (:data:`~dyngrasp.pipeline.rankers.MERGES`)."""
-        ranker = RANKERS[self.ranking].make(robot, object_name)
         if merge not in MERGES:
             raise DyngraspError(f"unknown merge {merge!r}: choose one of {', '.join(MERGES)}")
+        ranker = RANKERS[self.ranking].make(robot, object_name)
         if merge == "halves" and isinstance(ranker, MergedRanker):
             ranker = MergedRanker(ranker.rankers, halves=True)
         return ranker

@@ -130,12 +130,13 @@ def stepped(t0: float, states: np.ndarray, durations: np.ndarray) -> JointTrajec
     zero at the end."""
     states = np.asarray(states, float)
     counts = np.floor(np.asarray(durations, float) / EXECUTION_DT + 1e-9).astype(int)
-    pieces = [states[:1]]
+    pieces = []
     for k, n in enumerate(counts):
         seg = np.linspace(states[k], states[k + 1], n) if n > 0 else states[:0]
         pieces.append(seg if k == len(counts) - 1 else seg[:-1])
-    pos = np.concatenate(pieces)
-    pos = pos[1:] if len(pos) > 1 and np.array_equal(pos[0], pos[1]) else pos
+    pos = np.concatenate(pieces) if pieces else states[:0]
+    if len(pos) == 0 or not np.array_equal(pos[0], states[0]):
+        pos = np.vstack([states[:1], pos])
     if not np.array_equal(pos[-1], states[-1]):
         pos = np.vstack([pos, states[-1:]])
     vel = np.zeros_like(pos)
