@@ -20,6 +20,7 @@ plan, noise, seeds, physics, version, build time) and the build's statistics.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from dataclasses import dataclass
@@ -92,6 +93,17 @@ def save_grasp_database(
     return path
 
 
+@functools.lru_cache(maxsize=64)
+def _read_arrays(path: str, size: int, mtime_ns: int) -> dict[str, np.ndarray]:
+    """The arrays of the database file ``path`` as it is now (``size``, ``mtime_ns``), read
+    once per process and read-only."""
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: np.array(z[k]) for k in ARRAYS}
+    for a in data.values():
+        a.flags.writeable = False
+    return data
+
+
 def read_grasp_database(
     robot: str, object_name: str, directory: str | Path | None = None
 ) -> GraspDatabase:
@@ -103,9 +115,9 @@ def read_grasp_database(
             f"no grasp database for {object_name} and {robot} ({path}): build it with "
             f"{build_command(robot, object_name)}"
         )
+    stat = path.stat()
     try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: np.array(z[k]) for k in ARRAYS}
+        data = _read_arrays(str(path), stat.st_size, stat.st_mtime_ns)
     except (OSError, ValueError, KeyError) as e:
         raise DyngraspError(
             f"grasp database {path} is unreadable ({e}): rebuild it with "

@@ -98,7 +98,8 @@ TIMING_PARTS = (
 
 
 class TrialObserver(Protocol):
-    """Watches a trial's loop without changing it (a recording, the live window)."""
+    """Watches a trial's loop without changing it (a recording, the live window). A trial
+    with observers loads its bodies' visual shapes, which they may read."""
 
     def start(self, world: World, controller: DynamicGraspController) -> None:
         """The world and controller are built; nothing has run yet."""
@@ -140,6 +141,7 @@ def run_trial(
         slab_width_m=opts.slab_width_m,
         target_ride=opts.target_ride,
         solver_iterations=opts.solver_iterations,
+        visuals=bool(gui or opts.video or observers),
     )
     scene = scene_for_task(task, robot, opts.slab_width_m)
     recorder = None
@@ -304,6 +306,7 @@ def _drive(
     busy_until = 0.0
     pending = None
     active = JointTrajectory.hold(world.robot.home)
+    sent: tuple[JointTrajectory | None, int] = (None, 0)
     close_at = done_at = None
     was_lifted = False
     go_on = opts.knock_over in ("continue", "fall")
@@ -349,8 +352,12 @@ def _drive(
                     close_at, done_at = cmd.close_at, cmd.done_at
             if close_at is not None and t >= close_at and not world.gripper_closed:
                 world.command_gripper(close=True)
-            q_cmd, qd_cmd = active.sample(t + TIME_STEP)
-            world.command_arm(q_cmd, qd_cmd)
+            # a trajectory's resting end commands the same targets step after step, which
+            # the motors keep: they are sent once
+            end = active.resting_end(t + TIME_STEP)
+            if not end or active is not sent[0] or end != sent[1]:
+                world.command_arm(*active.sample(t + TIME_STEP))
+            sent = (active, end)
             parts["commands"] += clock() - t2
             world.step()
             t3 = clock()

@@ -28,6 +28,7 @@ colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 from __future__ import annotations
 
 import gc
+import weakref
 from dataclasses import fields
 
 import numpy as np
@@ -526,18 +527,25 @@ _CLEARED: dict[tuple, PlanningScene] = {}
 MAX_CLEARED_SCENES = 4
 
 
+#: :func:`_scene_key`'s spec part, per spec object (a frozen spec's fields do not change).
+_SPEC_KEYS: weakref.WeakKeyDictionary[RobotSpec, tuple] = weakref.WeakKeyDictionary()
+
+
 def _scene_key(robot: RobotSpec) -> tuple:
     """The robot model a scene was built from: every field of its spec (arrays by their
     bytes) and its URDF file as it is now (size, modification time), so an edited or
     another model is built afresh."""
-    parts: list[object] = []
-    for f in fields(robot):
-        v = getattr(robot, f.name)
-        if isinstance(v, np.ndarray):
-            v = v.tobytes()
-        elif isinstance(v, tuple) and any(isinstance(x, np.ndarray) for x in v):
-            v = b"".join(np.asarray(x, float).tobytes() for x in v)
-        parts.append(v if isinstance(v, bytes) else repr(v))
+    parts = _SPEC_KEYS.get(robot)
+    if parts is None:
+        values: list[object] = []
+        for f in fields(robot):
+            v = getattr(robot, f.name)
+            if isinstance(v, np.ndarray):
+                v = v.tobytes()
+            elif isinstance(v, tuple) and any(isinstance(x, np.ndarray) for x in v):
+                v = b"".join(np.asarray(x, float).tobytes() for x in v)
+            values.append(v if isinstance(v, bytes) else repr(v))
+        parts = _SPEC_KEYS[robot] = tuple(values)
     stat = robot.urdf_path.stat()
     return (*parts, stat.st_size, stat.st_mtime_ns)
 

@@ -48,6 +48,14 @@ class JointTrajectory:
         v = (1 - f) * self.velocities[i] + f * self.velocities[i + 1]
         return q, v
 
+    def resting_end(self, t: float) -> int:
+        """Which constant end :meth:`sample` gives at ``t``: -1 its first sample (``t`` at
+        or before ``t0``), 1 its last at rest (at or after the end), 0 neither."""
+        s = (t - self.t0) / self.dt
+        if s <= 0:
+            return -1
+        return 1 if s >= len(self.positions) - 1 else 0
+
     @staticmethod
     def hold(q: np.ndarray, t0: float = 0.0) -> JointTrajectory:
         """Stay at ``q``."""

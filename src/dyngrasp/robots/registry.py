@@ -16,6 +16,8 @@ pose ``[0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4]``.
 
 from __future__ import annotations
 
+import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -110,10 +112,22 @@ def robot_names() -> list[str]:
     return [*_ROBOTS, *user_robot_names()]
 
 
+@functools.cache
+def _builtin_robot(name: str, cache: str | None) -> RobotSpec:
+    """dyngrasp's own robot ``name``, built once per process and ``$DYNGRASP_CACHE``
+    (``cache``) value: its URDF text is generated deterministically and the spec is frozen."""
+    return _ROBOTS[name]()
+
+
 def get_robot(name: str) -> RobotSpec:
-    """A fresh spec of robot ``name`` (its URDF generated or reused from the cache)."""
+    """The spec of robot ``name``: dyngrasp's own built once per process, a user's robot
+    read afresh from its registration (its URDF generated or reused from the cache)."""
     if name in _ROBOTS:
-        return _ROBOTS[name]()
+        spec = _builtin_robot(name, os.environ.get("DYNGRASP_CACHE"))
+        if spec.urdf_path.exists():
+            return spec
+        _builtin_robot.cache_clear()
+        return _builtin_robot(name, os.environ.get("DYNGRASP_CACHE"))
     from dyngrasp.robots.user import user_robot, user_robot_names
 
     if name in user_robot_names():

@@ -85,6 +85,7 @@ class World:
         slab_width_m: float = SLAB_SIZE_M[1],
         target_ride: str = TARGET_RIDES[0],
         solver_iterations: int = SOLVER_ITERATIONS,
+        visuals: bool = True,
     ) -> None:
         """``gui``: in PyBullet's window (:func:`dyngrasp.sim.gui.connect_gui`, which
         says clearly where no display exists) instead of headless. ``slab_width_m``: the
@@ -92,12 +93,16 @@ class World:
         on the pad by friction throughout, or "kinematic", carried rigidly on the pad
         while nothing else is near (:mod:`dyngrasp.sim.ride`; a trial takes its
         ``target_ride`` option, by default "kinematic"). ``solver_iterations``: of
-        the constraint solver per step, at most."""
+        the constraint solver per step, at most. ``visuals``: load the bodies' visual
+        shapes (a window, a video or a recording shows them); without them loading is
+        faster and the physics is the same, since PyBullet simulates the collision
+        shapes and the inertias the URDFs give."""
         if target_ride not in TARGET_RIDES:
             raise ValueError(f"target_ride {target_ride!r}: choose one of {TARGET_RIDES}")
         self.task = task
         self.slab_width_m = float(slab_width_m)
         self.robot = robot
+        self._load_flags = 0 if visuals or gui else p.URDF_IGNORE_VISUAL_SHAPES
         self.motion = ConveyorMotion(task)
         self.t = 0.0
         self.step_count = 0
@@ -121,7 +126,7 @@ class World:
             physicsClientId=c,
         )
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
-        self.floor = p.loadURDF("plane.urdf", physicsClientId=c)
+        self.floor = p.loadURDF("plane.urdf", flags=self._load_flags, physicsClientId=c)
         self._load_robot()
         self._load_pad()
         self.target_model = object_model(task.object, object_kind)
@@ -143,7 +148,12 @@ class World:
         c, spec = self.client, self.robot
         with quiet_stdout():
             self.arm = p.loadURDF(
-                str(spec.urdf_path), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True, physicsClientId=c
+                str(spec.urdf_path),
+                [0, 0, 0],
+                [0, 0, 0, 1],
+                useFixedBase=True,
+                flags=self._load_flags,
+                physicsClientId=c,
             )
         self.arm_idx = joint_indices(self.arm, spec.arm_joints, c)
         self.finger_idx = joint_indices(self.arm, spec.gripper_joints, c)
@@ -198,7 +208,11 @@ class World:
         q = yaw_quat(self.task.object_yaw_rad)
         with quiet_stdout():
             body = p.loadURDF(
-                str(m.urdf_path), pos.tolist(), q.tolist(), physicsClientId=self.client
+                str(m.urdf_path),
+                pos.tolist(),
+                q.tolist(),
+                flags=self._load_flags,
+                physicsClientId=self.client,
             )
         return body
 
@@ -209,7 +223,9 @@ class World:
         pose[2] = -m.bottom_z + 1e-3
         c = self.client
         with quiet_stdout():
-            body = p.loadURDF(str(m.urdf_path), pose[:3], pose[3:], physicsClientId=c)
+            body = p.loadURDF(
+                str(m.urdf_path), pose[:3], pose[3:], flags=self._load_flags, physicsClientId=c
+            )
         # An obstacle rests until something touches it: once at rest it sleeps (the solver
         # skips it) and a contact wakes it.
         p.changeDynamics(
