@@ -498,19 +498,30 @@ class DynamicGraspController:
         t_pick = self._lap("ik", t_ik)
         self._place_scene(pose)
         both = self.cfg.pick_cost == "both"
-        # every grasp's pre-grasp solutions, nearest the arm first, checked in one batch
-        cands = [
-            (k, self._nearest_first(sols[k], q_now), sols[n + k])
-            for k in range(n)
-            if len(sols[k]) and len(sols[n + k])
-        ]
+        # every grasp's pre-grasp solutions, nearest the arm first, shifted and checked in
+        # one batch
+        solved = [k for k in range(n) if len(sols[k]) and len(sols[n + k])]
+        cands = []
+        if solved:
+            pre_all = nearest_equivalent(
+                self.robot, np.concatenate([sols[k] for k in solved]), q_now
+            )
+            dist_all = joint_distance(pre_all, q_now)
+            start = 0
+            for k in solved:
+                end = start + len(sols[k])
+                order = np.argsort(dist_all[start:end])
+                cands.append(
+                    (k, pre_all[start:end][order], dist_all[start:end][order], sols[n + k])
+                )
+                start = end
         free_pre = self.scene.free(np.concatenate([c[1] for c in cands])) if cands else []
         best = None
         start = 0
-        for k, pre, grs in cands:
+        for k, pre, dist, grs in cands:
             flags, start = free_pre[start : start + len(pre)], start + len(pre)
-            for q_pre, pre_free in zip(pre, flags, strict=True):
-                cost = float(joint_distance(q_pre, q_now))
+            for q_pre, d_pre, pre_free in zip(pre, dist, flags, strict=True):
+                cost = float(d_pre)
                 if best is not None and cost >= best[0]:
                     break
                 if not pre_free:

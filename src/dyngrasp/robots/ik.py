@@ -184,15 +184,16 @@ def ur_ik(
     if flat_ok.any():
         tt = np.repeat(t, 8, axis=0)[flat_ok]
         good[flat_ok] = _accurate(spec, q.reshape(-1, 6)[flat_ok], tt, pos_tol, rot_tol)
-    good = good.reshape(ok.shape)
-    return [_distinct(spec, q[i][good[i]]) for i in range(t.shape[0])]
+    return _distinct(q, good.reshape(ok.shape))
 
 
-def _distinct(spec: RobotSpec, q: np.ndarray, tol: float = 1e-4) -> np.ndarray:
-    """Rows of ``q`` (k, dof) without later near-duplicates (max joint difference < ``tol``)."""
-    q = q.reshape(-1, spec.dof)
-    close = np.abs(q[:, None] - q[None]).max(axis=-1) < tol
-    return q[~np.triu(close, k=1).any(axis=0)]
+def _distinct(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> list[np.ndarray]:
+    """Per target ``m``, the rows of ``q[m]`` (M, K, dof) that ``valid[m]`` (M, K) marks,
+    without later near-duplicates among them (max joint difference < ``tol``)."""
+    close = np.abs(q[:, :, None] - q[:, None]).max(axis=-1) < tol
+    close &= valid[:, :, None] & valid[:, None, :]
+    keep = valid & ~np.triu(close, k=1).any(axis=1)
+    return [q[m][keep[m]] for m in range(q.shape[0])]
 
 
 def dls_ik(
@@ -370,7 +371,7 @@ def solve_ik(
             q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
         if ref is not None:
             q = nearest_equivalent(spec, q, ref)
-        sols = [_distinct(spec, q[i][ok[i]], tol=1e-3) for i in range(t.shape[0])]
+        sols = _distinct(q, ok, tol=1e-3)
     if ref is not None:
         sols = [s[np.argsort(np.linalg.norm(s - ref, axis=-1), kind="stable")] for s in sols]
     return sols
