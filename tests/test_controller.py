@@ -907,16 +907,19 @@ def test_the_numerical_ik_is_compiled_before_the_first_observation():
 
 
 def test_prediction_sources_count_who_answered_each_tracking_cycle():
-    """The LSTM falls back on its Kalman filter while its history is shorter than three
-    observations: the first tracking cycle (at the second observation) is the filter's,
-    the later ones the network's, one count each."""
-    ctrl = _fake_controller(grasp_set(UR5, [top_grasp(FAR)]), predictor="lstm")
-    obj = _moving(CUBE_AT, (0.0, 0.02, 0.0))
-    _drive(ctrl, obj, t_end=8.0)
-    sources = ctrl.stats.prediction_sources
-    assert set(sources) == {"kf", "lstm"}
-    assert sum(sources.values()) == ctrl.stats.num_cycles  # every cycle tracks here
-    assert sources["kf"] == 1 and sources["lstm"] >= 5
+    """Each tracking cycle counts the predictor that answered it. The LSTM is ready when
+    its network answers (the third observation), so every cycle is the network's; the
+    Kalman filter's first cycle comes one observation earlier."""
+    cycles = {}
+    for name in ("lstm", "kf"):
+        ctrl = _fake_controller(grasp_set(UR5, [top_grasp(FAR)]), predictor=name)
+        obj = _moving(CUBE_AT, (0.0, 0.02, 0.0))
+        _drive(ctrl, obj, t_end=8.0)
+        sources = ctrl.stats.prediction_sources
+        assert set(sources) == {name}
+        assert sources[name] == ctrl.stats.num_cycles >= 5  # every cycle tracks here
+        cycles[name] = ctrl.stats.num_cycles
+    assert cycles["kf"] == cycles["lstm"] + 1
 
 
 # ---------------------------------------------------------------------- the guard

@@ -156,7 +156,7 @@ def _track_errors(task, horizons, noise_m=0.0, seed=0, warmup_s=5.0):
     sources = []
     for ti, pi in zip(t, p, strict=True):
         pred.update(ti, np.concatenate([pi, [0, 0, 0, 1]]))
-        sources.append(pred.source())
+        sources.append(pred.source() if pred.ready else None)
         if ti < warmup_s:
             continue
         out = pred.predict_many(horizons)[:, :3]
@@ -170,8 +170,8 @@ def test_lstm_on_noise_free_line_and_circle():
     horizons = (1.0, 2.0)
     line = sample_tasks("ur5", "linear", ["cube"], 1, seed=5)[0]
     errs, sources = _track_errors(line, horizons)
-    assert sources[0] == "kf" and sources[-1] == "lstm"
-    assert sources.index("lstm") == 2  # from the third observation (0.4 s of history)
+    # ready from the third observation (0.4 s of history), when the network answers
+    assert sources[:3] == [None, None, "lstm"] and set(sources[2:]) == {"lstm"}
     assert errs[1.0].mean() < LINE_1S_M and errs[2.0].mean() < LINE_2S_M
     circle = sample_tasks("ur5", "circular", ["cube"], 1, seed=5)[0]
     errs, _ = _track_errors(circle, horizons)
@@ -182,7 +182,7 @@ def test_lstm_on_noisy_line_and_circle():
     horizons = (1.0, 2.0)
     line = sample_tasks("ur5", "linear", ["cube"], 1, seed=5)[0]
     errs, sources = _track_errors(line, horizons, noise_m=0.005, seed=1)
-    assert sources.index("lstm") == 2
+    assert sources[:3] == [None, None, "lstm"]
     assert errs[1.0].mean() < NOISY_LINE_1S_M and errs[2.0].mean() < NOISY_LINE_2S_M
     circle = sample_tasks("ur5", "circular", ["cube"], 1, seed=5)[0]
     errs, _ = _track_errors(circle, horizons, noise_m=0.005, seed=1)

@@ -41,12 +41,14 @@ history by linear interpolation at ``t_last - j dt``, so observations may arrive
 rate or with jitter; it reaches back as many whole steps as the history covers (at
 most the model's ``window``), and never across a gap between observations longer than
 :attr:`LSTMPredictor.max_gap_s` (0.5 s). While fewer than the model's ``min_window``
-steps are available (3 for both: the first two observations, and again after a gap),
-predictions come from an internal constant-acceleration Kalman
+steps are available (3 for both), the predictor is not :attr:`~LSTMPredictor.ready`
+before the network can answer, so the first prediction a controller gets is the
+network's; after a gap, until the window fills again, predictions come from an internal
+constant-acceleration Kalman
 filter fed the same observations, with measurement noise ``max(noise_m, 0.5 mm)``
 (:meth:`LSTMPredictor.source` says which one answers). :meth:`LSTMPredictor.velocity`
 is always that Kalman filter's estimate: smoother than a difference of the network's
-first horizon, and available from the second observation.
+first horizon.
 
 Orientation: yaw about world z is extrapolated by the base class.
 """
@@ -339,8 +341,6 @@ class LSTMPredictor(Predictor):
         Observations used by the yaw-rate fit of the base class.
     """
 
-    min_observations = 2
-
     def __init__(
         self,
         noise_m: float = 0.0,
@@ -353,6 +353,10 @@ class LSTMPredictor(Predictor):
     ) -> None:
         self.variant = variant_for_noise(noise_m) if variant is None else variant
         self.model = load_model(weights_dir, self.variant)
+        #: Ready once the network can answer: ``model.min_window`` observations (0.4 s of
+        #: history at 5 Hz), so a controller's first cycle is the network's. After a gap
+        #: longer than ``max_gap_s`` the fallback answers until the window fills again.
+        self.min_observations = self.model.min_window
         if fallback_sigma is None:
             fallback_sigma = max(float(noise_m), FALLBACK_SIGMA_FLOOR_M)
         self._fallback = (
