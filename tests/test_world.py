@@ -92,3 +92,27 @@ def test_the_solver_runs_at_most_the_iterations_asked(ur5, iterations):
     with World(task, ur5, object_kind="primitive", solver_iterations=iterations) as w:
         params = p.getPhysicsEngineParameters(physicsClientId=w.client)
         assert params["numSolverIterations"] == iterations
+
+
+def test_a_world_without_visual_shapes_moves_exactly_as_one_with_them(ur5):
+    """Visual shapes are loaded only for a window, a video or an observer; PyBullet
+    simulates the collision shapes, so the same commands give the same states, bit for
+    bit; without them PyBullet shows the collision mesh in their place."""
+    task = sample_tasks("ur5", "obstacles", ["mustard_bottle"], 1, 0)[0]
+    states = {}
+    for visuals in (True, False):
+        with World(task, ur5, object_kind="mesh", visuals=visuals) as w:
+            q0, _ = w.arm_state()
+            for k in range(240):
+                w.command_arm(q0 + 0.002 * k, np.full(ur5.dof, 0.48))
+                w.step()
+            (shape,) = p.getVisualShapeData(w.target, physicsClientId=w.client)
+            assert (b"vhacd" in shape[4]) != visuals
+            bodies = [w.target, w.pad, *w.obstacles]
+            states[visuals] = (w.arm_state(), [w.body_state(b) for b in bodies])
+    (arm_a, bodies_a), (arm_b, bodies_b) = states[True], states[False]
+    for a, b in zip(arm_a, arm_b, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(bodies_a, bodies_b, strict=True):
+        assert a.pose == b.pose
+        np.testing.assert_array_equal(a.linear_velocity, b.linear_velocity)
