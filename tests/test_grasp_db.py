@@ -158,3 +158,28 @@ def test_show_reports_every_grasp_and_draws(quick_db, tmp_path):
     np.testing.assert_array_equal([g["approach"] for g in out["grasps"]], gs.grasps[:, :3, 2])
     assert out["success_rate_min"] == gs.success_rate.min()
     assert png.stat().st_size > 1000
+
+
+def test_a_database_is_read_once_and_again_when_its_file_changes(tmp_path):
+    """The arrays are read once per process (read-only, shared by every trial), and a
+    rewritten file is read afresh."""
+    from dyngrasp.grasps.database import save_grasp_database
+
+    def arrays(rate: float) -> dict[str, np.ndarray]:
+        eye = np.repeat(np.eye(4)[None], 3, axis=0)
+        return {
+            "grasps": eye,
+            "pregrasps": eye,
+            "success_rate": np.full(3, rate),
+            "trials": np.full(3, 10),
+            "width_m": np.full(3, 0.05),
+            "slip_m": np.zeros(3),
+        }
+
+    save_grasp_database("ur5", "cube", arrays(0.5), {}, tmp_path)
+    first = load_grasp_database("ur5", "cube", tmp_path)
+    again = load_grasp_database("ur5", "cube", tmp_path)
+    assert again.success_rate is first.success_rate
+    assert not first.success_rate.flags.writeable
+    save_grasp_database("ur5", "cube", arrays(0.9), {}, tmp_path)
+    np.testing.assert_array_equal(load_grasp_database("ur5", "cube", tmp_path).success_rate, 0.9)

@@ -94,9 +94,9 @@ def save_grasp_database(
 
 
 @functools.lru_cache(maxsize=64)
-def _read_arrays(path: str, size: int, mtime_ns: int) -> dict[str, np.ndarray]:
-    """The arrays of the database file ``path`` as it is now (``size``, ``mtime_ns``), read
-    once per process and read-only."""
+def _read_arrays(path: str, inode: int, size: int, mtime_ns: int) -> dict[str, np.ndarray]:
+    """The arrays of the database file ``path`` as it is now (``inode``, ``size``,
+    ``mtime_ns``: a rewrite replaces the file), read once per process and read-only."""
     with np.load(path, allow_pickle=False) as z:
         data = {k: np.array(z[k]) for k in ARRAYS}
     for a in data.values():
@@ -117,7 +117,7 @@ def read_grasp_database(
         )
     stat = path.stat()
     try:
-        data = _read_arrays(str(path), stat.st_size, stat.st_mtime_ns)
+        data = _read_arrays(str(path), stat.st_ino, stat.st_size, stat.st_mtime_ns)
     except (OSError, ValueError, KeyError) as e:
         raise DyngraspError(
             f"grasp database {path} is unreadable ({e}): rebuild it with "
