@@ -22,7 +22,7 @@ from dyngrasp.options import (
 )
 from dyngrasp.pipeline.config import ControllerConfig, check_overrides
 from dyngrasp.prediction.factory import predictor_for_sensor
-from dyngrasp.prediction.kalman import OriginalKalmanPredictor
+from dyngrasp.prediction.kalman import OriginalCircularKalmanPredictor, OriginalKalmanPredictor
 from dyngrasp.robots import get_robot
 
 OBJECTS = ["cube", "mustard_bottle", "sugar_box"]
@@ -176,6 +176,72 @@ def test_the_original_filter_predicts_at_once_and_its_velocity_lags():
     assert late.velocity()[0] == pytest.approx(0.05, rel=0.1)
     tuned = _track(predictor_for_sensor("kf", 0.0), 3)
     assert tuned.velocity()[0] == pytest.approx(0.05, rel=1e-3)
+
+
+def _circle(predictor, n: int, radius=0.5, rate=0.06, z=0.02):
+    """``n`` observations at 5 Hz of an object on a circle about the base (rad/s)."""
+    for k in range(n):
+        a = 2.5 + rate * 0.2 * k  # across the -x axis, where atan2 wraps
+        predictor.update(0.2 * k, Pose((radius * np.cos(a), radius * np.sin(a), z)))
+    return predictor
+
+
+def test_the_original_circular_filter_predicts_on_the_circle():
+    """The original's circular runs filtered the angle about the base: its predictions
+    stay on the first observation's circle, across atan2's wrap at pi, and its angular
+    rate lags as the position filter's velocity does; the velocity is tangential."""
+    first = _circle(OriginalCircularKalmanPredictor(), 1)
+    assert first.ready
+    np.testing.assert_allclose(first.predict(1.0).position, _circle_at(2.5), atol=1e-12)
+    late = _circle(OriginalCircularKalmanPredictor(), 61)
+    ahead = np.array([late.predict(h).position for h in (0.5, 1.0, 2.0)])
+    np.testing.assert_allclose(np.hypot(ahead[:, 0], ahead[:, 1]), 0.5, atol=1e-12)
+    np.testing.assert_allclose(ahead[:, 2], 0.02)
+    a_now = 2.5 + 0.06 * 12.0
+    assert a_now > np.pi  # the track crossed the wrap
+    v = late.velocity()
+    tangent = 0.5 * 0.06 * np.array([-np.sin(a_now), np.cos(a_now), 0.0])
+    assert v @ tangent / (tangent @ tangent) == pytest.approx(1.0, rel=0.1)
+    np.testing.assert_allclose(late.predict(1.0).position, _circle_at(a_now + 0.06), atol=3e-3)
+    assert _circle(OriginalCircularKalmanPredictor(), 2).velocity() @ tangent < 0.1 * (
+        tangent @ tangent
+    )
+
+
+def _circle_at(angle, radius=0.5, z=0.02):
+    return (radius * np.cos(angle), radius * np.sin(angle), z)
+
+
+@pytest.mark.parametrize(
+    "scenario, method, angle, predictor, expected",
+    [
+        ("circular", "rm", True, "kf", "kf-angle"),
+        ("circular", "baseline", True, "kf", "kf-angle"),
+        ("circular", "nopred", True, "kf", "none"),
+        ("circular", "rm", True, "lstm", "lstm"),
+        ("linear", "rm", True, "kf", "kf"),
+        ("circular", "rm", False, "kf", "kf"),
+    ],
+)
+def test_circular_prediction_angle_filters_circles_by_their_angle(
+    scenario, method, angle, predictor, expected
+):
+    """The original's circular runs filtered the angle about the base, which knows the
+    motion's centre: both protocols keep kf, and the option puts the original's angle
+    filter in its place (another predictor asked for is kept) for a factor study."""
+    from dyngrasp.pipeline.methods import get_method
+    from dyngrasp.pipeline.trial import predictor_name
+
+    assert preset("paper")["circular_prediction"] == "predictor"
+    task = sample_tasks("ur5", scenario, ["cube"], 1, 3)[0]
+    values = {
+        **preset("paper"),
+        "predictor": predictor,
+        "circular_prediction": "angle" if angle else "predictor",
+    }
+    opts = TrialOptions(method=method, **trial_values(values))
+    assert predictor_name(task, get_method(method), opts) == expected
+    assert isinstance(predictor_for_sensor("kf-angle", 0.0), OriginalCircularKalmanPredictor)
 
 
 # ------------------------------------------------- the original's run scripts

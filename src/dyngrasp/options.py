@@ -55,6 +55,11 @@ TARGET_RIDES = ("contact", "kinematic")
 #: option): the trial's predictor, or the truth (the conveyor's future path).
 SINUSOID_PREDICTIONS = ("predictor", "truth")
 
+#: What the Kalman filter ``kf`` predicts in the circular scenario (the
+#: ``circular_prediction`` option): the object's position, or its angle about the base
+#: (the original's filter of that column, ``kf-angle``).
+CIRCULAR_PREDICTIONS = ("predictor", "angle")
+
 
 def _kf_tunings() -> Sequence[str]:
     from dyngrasp.prediction.factory import KF_TUNINGS
@@ -393,6 +398,16 @@ OPTIONS: tuple[Option, ...] = (
         "conveyor's true future path (the original's runs of that column; privileged); "
         "nopred predicts nothing either way",
         choices=SINUSOID_PREDICTIONS,
+    ),
+    Option(
+        "circular_prediction",
+        str,
+        "predictor",
+        "what the Kalman filter kf predicts in the circular scenario: the object's "
+        "position, or its angle about the robot's base on a circle of the first "
+        "observation's radius (the original's filter of that column, kf-angle; it "
+        "knows the motion's centre)",
+        choices=CIRCULAR_PREDICTIONS,
     ),
     Option(
         "target_ride",

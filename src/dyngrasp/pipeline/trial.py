@@ -259,11 +259,16 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
 def predictor_name(task: Task, method: Method, opts: TrialOptions) -> str:
     """The predictor a trial of ``method`` on ``task`` runs: the method's own (nopred's
     none), else the conveyor's known path ("path") on a sinusoid under
-    ``sinusoid_prediction`` truth, else the trial's ``predictor``."""
+    ``sinusoid_prediction`` truth, else the original's angle filter ("kf-angle") in
+    place of ``kf`` on a circle under ``circular_prediction`` angle, else the trial's
+    ``predictor``."""
     if method.predictor is not None:
         return method.predictor
     if task.scenario == "sinusoid" and opts.sinusoid_prediction == "truth":
         return "path"
+    if task.scenario == "circular" and opts.circular_prediction == "angle":
+        if opts.predictor == "kf":
+            return "kf-angle"
     return opts.predictor
 
 

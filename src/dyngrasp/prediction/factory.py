@@ -13,7 +13,11 @@ from dyngrasp.prediction.baselines import (
     OraclePredictor,
     PathPredictor,
 )
-from dyngrasp.prediction.kalman import KalmanPredictor, OriginalKalmanPredictor
+from dyngrasp.prediction.kalman import (
+    KalmanPredictor,
+    OriginalCircularKalmanPredictor,
+    OriginalKalmanPredictor,
+)
 from dyngrasp.prediction.lstm import LSTMPredictor
 
 __all__ = [
@@ -57,6 +61,7 @@ PREDICTORS: dict[str, Callable[..., Predictor]] = {
     "kf": lambda **kw: KalmanPredictor(model=kw.pop("model", KF_DEFAULT_MODEL), **kw),
     "kf-cv": lambda **kw: KalmanPredictor(model="cv", **kw),
     "kf-ca": lambda **kw: KalmanPredictor(model="ca", **kw),
+    "kf-angle": OriginalCircularKalmanPredictor,
     "cv": ConstantVelocityPredictor,
     "lstm": LSTMPredictor,
     "none": LastPosePredictor,
@@ -67,6 +72,8 @@ PREDICTORS: dict[str, Callable[..., Predictor]] = {
 
 * ``'kf'``: the default Kalman filter, model :data:`KF_DEFAULT_MODEL`;
 * ``'kf-cv'`` / ``'kf-ca'``: :class:`KalmanPredictor` with model cv / ca;
+* ``'kf-angle'``: :class:`OriginalCircularKalmanPredictor`, the original code's filter
+  of circular motion (the angle about the base);
 * ``'cv'``: :class:`ConstantVelocityPredictor` (finite difference, no filtering);
 * ``'lstm'``: :class:`LSTMPredictor` (the paper's network, shipped weights);
 * ``'none'``: :class:`LastPosePredictor` (the no-prediction ablation);

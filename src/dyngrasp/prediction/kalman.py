@@ -66,7 +66,14 @@ import numpy as np
 from dyngrasp.errors import DyngraspError
 from dyngrasp.prediction.base import Predictor
 
-__all__ = ["DEFAULTS", "KalmanPredictor", "OriginalKalmanPredictor", "process_noise", "transition"]
+__all__ = [
+    "DEFAULTS",
+    "KalmanPredictor",
+    "OriginalCircularKalmanPredictor",
+    "OriginalKalmanPredictor",
+    "process_noise",
+    "transition",
+]
 
 DEFAULTS: dict[str, dict[str, float]] = {
     "cv": {"q": 1e-5, "sigma": 0.005, "accel_std0": 0.003},
@@ -241,6 +248,24 @@ ORIGINAL_R = 0.5
 ORIGINAL_Q = 0.05
 
 
+def original_filter_step(
+    x: np.ndarray, p: np.ndarray, z: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One predict-and-update of the original code's filter over ``dt`` s: state ``x``
+    (3 d,) ``[p(d), v(d), a(d)]`` with covariance ``p``, measured position ``z`` (d,); the
+    constant-acceleration transition, the fixed Q (:data:`ORIGINAL_Q` on the whole
+    position-velocity block) and R = :data:`ORIGINAL_R` I."""
+    d = len(z)
+    f = np.kron(transition(3, dt), np.eye(d))
+    q = np.zeros((3 * d, 3 * d))
+    q[: 2 * d, : 2 * d] = ORIGINAL_Q
+    x = f @ x
+    p = f @ p @ f.T + q
+    s = p[:d, :d] + ORIGINAL_R * np.eye(d)
+    gain = np.linalg.solve(s, p[:d, :]).T
+    return x + gain @ (z - x[:d]), p - gain @ p[:d, :]
+
+
 class OriginalKalmanPredictor(Predictor):
     """The original code's constant-acceleration Kalman filter, as it ran.
 
@@ -268,15 +293,7 @@ class OriginalKalmanPredictor(Predictor):
             self._x = np.concatenate([z, np.zeros(6)])
             self._p = np.eye(9)
         else:
-            f = np.kron(transition(3, t - self._t_prev), np.eye(3))
-            q = np.zeros((9, 9))
-            q[:6, :6] = ORIGINAL_Q
-            self._x = f @ self._x
-            self._p = f @ self._p @ f.T + q
-            s = self._p[:3, :3] + ORIGINAL_R * np.eye(3)
-            gain = np.linalg.solve(s, self._p[:3, :]).T
-            self._x = self._x + gain @ (z - self._x[:3])
-            self._p = self._p - gain @ self._p[:3, :]
+            self._x, self._p = original_filter_step(self._x, self._p, z, t - self._t_prev)
         self._t_prev = t
 
     def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
@@ -285,3 +302,60 @@ class OriginalKalmanPredictor(Predictor):
 
     def _velocity(self) -> np.ndarray:
         return self._x[3:6]
+
+
+class OriginalCircularKalmanPredictor(Predictor):
+    """The original code's filter of circular motion (its ``dynamic_circular`` runs): the
+    filter of :class:`OriginalKalmanPredictor` on one coordinate, the angle (rad) of the
+    object about the robot base's z axis.
+
+    The first observation sets the radius (m, in the base's xy plane) and the angle, with
+    angular velocity and acceleration zero, P = I; each later one feeds its angle,
+    unwrapped to the nearest turn of the previous one. A prediction is on the circle of
+    that radius at the predicted angle, at the latest observed height; the velocity is
+    the tangential one, radius times angular rate.
+    """
+
+    source_name = "kf"
+
+    min_observations = 1
+
+    def _reset_position(self) -> None:
+        self._x = np.zeros(3)
+        self._p = np.eye(3)
+        self._radius = 0.0
+        self._z = 0.0
+        self._last_angle = 0.0
+        self._t_prev: float | None = None
+
+    def _update_position(self, t: float, z: np.ndarray) -> None:
+        angle = float(np.arctan2(z[1], z[0]))
+        if self._t_prev is None:
+            self._radius = float(np.hypot(z[0], z[1]))
+            self._x = np.array([angle, 0.0, 0.0])
+            self._p = np.eye(3)
+        else:
+            previous = self._last_angle
+            angle = previous + float(np.angle(np.exp(1j * (angle - previous))))
+            self._x, self._p = original_filter_step(
+                self._x, self._p, np.array([angle]), t - self._t_prev
+            )
+        self._last_angle = angle
+        self._z = float(z[2])
+        self._t_prev = t
+
+    def _predict_positions(self, horizons: np.ndarray) -> np.ndarray:
+        a, w, acc = self._x
+        angle = a + w * horizons + 0.5 * acc * horizons * horizons
+        return np.stack(
+            [
+                self._radius * np.cos(angle),
+                self._radius * np.sin(angle),
+                np.full_like(angle, self._z),
+            ],
+            axis=1,
+        )
+
+    def _velocity(self) -> np.ndarray:
+        a, w = self._x[0], self._x[1]
+        return self._radius * w * np.array([-np.sin(a), np.cos(a), 0.0])
