@@ -266,9 +266,9 @@ def predictor_name(task: Task, method: Method, opts: TrialOptions) -> str:
         return method.predictor
     if task.scenario == "sinusoid" and opts.sinusoid_prediction == "truth":
         return "path"
-    if task.scenario == "circular" and opts.circular_prediction == "angle":
-        if opts.predictor == "kf":
-            return "kf-angle"
+    circular = task.scenario == "circular" and opts.circular_prediction == "angle"
+    if circular and opts.predictor == "kf":
+        return "kf-angle"
     return opts.predictor
 
 

@@ -123,11 +123,12 @@ def get_robot(name: str) -> RobotSpec:
     """The spec of robot ``name``: dyngrasp's own built once per process, a user's robot
     read afresh from its registration (its URDF generated or reused from the cache)."""
     if name in _ROBOTS:
-        spec = _builtin_robot(name, os.environ.get("DYNGRASP_CACHE"))
-        if spec.urdf_path.exists():
-            return spec
-        _builtin_robot.cache_clear()
-        return _builtin_robot(name, os.environ.get("DYNGRASP_CACHE"))
+        cache = os.environ.get("DYNGRASP_CACHE")
+        spec = _builtin_robot(name, cache)
+        if not spec.urdf_path.exists():  # the cache was emptied under this process
+            _builtin_robot.cache_clear()
+            spec = _builtin_robot(name, cache)
+        return spec
     from dyngrasp.robots.user import user_robot, user_robot_names
 
     if name in user_robot_names():
