@@ -21,8 +21,9 @@ from dyngrasp.sim.recording import load_recording
 ROOT = Path(__file__).parents[1]
 #: Where the browser test's screenshot goes when ``DYNGRASP_UPDATE_SCREENSHOT=1``.
 README_SHOT = ROOT / "docs" / "viewer.png"
-#: Chromium's virtual-time budgets (ms) for the screenshot, tried in turn.
-SHOT_BUDGETS_MS = (15000, 60000)
+#: Chromium's virtual-time budgets (ms) for the screenshot, tried in turn until the scene
+#: is drawn (a loaded machine can stream the meshes slower than Chromium's virtual clock).
+SHOT_BUDGETS_MS = (15000, 60000, 60000)
 SHOT_SIZE = (960, 600)
 #: Chromium's names on Debian and elsewhere.
 CHROMIUM = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
@@ -159,12 +160,15 @@ def test_the_page_shows_the_scene_in_headless_chromium(recorded, tmp_path):
         stderr=subprocess.PIPE,
     )
     shot = tmp_path / "viewer.png"
+    arm = tuple(next(s for s in rec.header["shapes"] if s["body"] == "arm")["rgba"][:3])
+
+    def drawn(image: np.ndarray) -> bool:
+        return image[..., :3].astype(float).std() > 20 and _arm_pixels(image, arm) > 1000
+
     try:
         url = f"http://127.0.0.1:{port}/"
         _wait_http(url, viewer, 60)
         w, h = SHOT_SIZE
-        # a loaded machine can take longer than the first budget to stream and draw the
-        # scene: a blank first screenshot is taken again with a longer one
         for budget_ms in SHOT_BUDGETS_MS:
             subprocess.run(
                 [browser, "--headless=new", "--no-sandbox", "--disable-dev-shm-usage"]
@@ -175,7 +179,7 @@ def test_the_page_shows_the_scene_in_headless_chromium(recorded, tmp_path):
                 capture_output=True,
                 timeout=180,
             )
-            if iio.imread(shot)[..., :3].astype(float).std() > 20:
+            if drawn(iio.imread(shot)):
                 break
     finally:
         viewer.terminate()
@@ -183,8 +187,8 @@ def test_the_page_shows_the_scene_in_headless_chromium(recorded, tmp_path):
     image = iio.imread(shot)
     assert image.shape[:2] == (SHOT_SIZE[1], SHOT_SIZE[0])
     assert image[..., :3].astype(float).std() > 20, "the page is blank"
-    arm = next(s for s in rec.header["shapes"] if s["body"] == "arm")["rgba"]
-    assert _arm_pixels(image, tuple(arm[:3])) > 1000, "no arm in the 3D view"
+    pixels = _arm_pixels(image, arm)
+    assert pixels > 1000, f"no arm in the 3D view ({pixels} pixels of its colour)"
     if os.environ.get("DYNGRASP_UPDATE_SCREENSHOT") == "1":
         README_SHOT.parent.mkdir(exist_ok=True)
         shutil.copyfile(shot, README_SHOT)
