@@ -14,6 +14,8 @@ over joints).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -28,7 +30,8 @@ class CollisionChecker(ABC):
     move between queries (placed at their estimated or predicted poses).
 
     ``checks`` counts the configurations checked. Implementations provide
-    :meth:`set_target`, :meth:`set_pad`, :meth:`_exact_free`; the rest derive from them
+    :meth:`set_target`, :meth:`set_pad`, :meth:`_exact_free`, and optionally a cheap
+    :meth:`status` that decides most configurations without it; the rest derive from them
     and may be overridden with faster versions.
     """
 
@@ -59,15 +62,29 @@ class CollisionChecker(ABC):
         """Collision-free flags (N,) of configurations ``q`` (N, dof) or (dof,), with
         ``margin_m`` (m) of penetration tolerated (None: :attr:`margin`)."""
         q = np.atleast_2d(q)
-        if margin_m is not None and margin_m != self.margin:
-            saved, self.margin = self.margin, margin_m
-            try:
-                return self.free(q, ignore_target)
-            finally:
-                self.margin = saved
-        out = self._free_at_margin(q, ignore_target)
+        with self._at_margin(margin_m):
+            out = self._free_at_margin(q, ignore_target)
         self.checks += len(q)
         return out
+
+    @contextmanager
+    def _at_margin(self, margin_m: float | None) -> Iterator[None]:
+        """:attr:`margin` set to ``margin_m`` (None: unchanged) inside the block."""
+        if margin_m is None or margin_m == self.margin:
+            yield
+            return
+        saved, self.margin = self.margin, margin_m
+        try:
+            yield
+        finally:
+            self.margin = saved
+
+    def status(self, q: np.ndarray, ignore_target: bool = False) -> np.ndarray:
+        """The cheap test's verdicts (N,) int8 on configurations ``q`` (N, dof) at
+        :attr:`margin`: 1 proven free, -1 proven colliding, 0 undecided (for
+        :meth:`_exact_free`). Here every one undecided (a checker with a cheap test, such
+        as a sphere filter, overrides it)."""
+        return np.zeros(len(q), np.int8)
 
     def free_moving(
         self,
@@ -99,8 +116,12 @@ class CollisionChecker(ABC):
 
     def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof) at :attr:`margin`:
-        each decided by :meth:`_exact_free` (a checker with a faster test overrides it)."""
-        return np.array([self._exact_free(x, ignore_target) for x in q], dtype=bool)
+        :meth:`status`'s verdicts, and :meth:`_exact_free` for those it leaves undecided."""
+        st = self.status(q, ignore_target)
+        out = st > 0
+        for i in np.flatnonzero(st == 0):
+            out[i] = self._exact_free(q[i], ignore_target)
+        return out
 
     def edge_all_free(
         self,

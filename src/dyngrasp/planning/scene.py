@@ -461,15 +461,6 @@ class PlanningScene(CollisionChecker):
             return np.zeros(len(q), np.int8)
         return self.spheres.status(q, ignore_target, self.margin)
 
-    def _free_at_margin(self, q: np.ndarray, ignore_target: bool) -> np.ndarray:
-        """The sphere filter's verdicts, the exact check for the configurations it cannot
-        decide."""
-        st = self.status(q, ignore_target)
-        out = st > 0
-        for i in np.flatnonzero(st == 0):
-            out[i] = self._exact_free(q[i], ignore_target)
-        return out
-
     def kernel_args(self, ignore_target: bool) -> tuple:
         """The collision arguments of the compiled edge check and search
         (:mod:`dyngrasp.planning.compiled`): (spheres on, robot arrays, world arrays, slack,
