@@ -7,7 +7,7 @@ from dyngrasp.planning.path_retime import (
     _polyline_distance,
     retime_path,
 )
-from dyngrasp.planning.trajectory import EXECUTION_DT
+from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.robots import get_robot
 
 ROBOTS = [get_robot("ur5"), get_robot("mico")]
@@ -121,3 +121,16 @@ def test_a_path_too_short_for_a_profile_still_ends_at_its_goal_quickly():
     traj = retime_path(2.0, np.stack([start, goal]), np.zeros(6), robot)
     np.testing.assert_allclose(traj.goal, goal, atol=1e-9)
     assert traj.duration < 0.5
+
+
+@pytest.mark.parametrize("samples", [1, 2, 50])
+def test_positions_at_gives_what_sample_gives_at_each_time(samples):
+    """Batched positions equal :meth:`JointTrajectory.sample`'s, bit for bit, before the
+    start, between samples, on them and after the end."""
+    rng = np.random.default_rng(samples)
+    traj = JointTrajectory(
+        1.3, 1 / 240, rng.normal(size=(samples, 6)), rng.normal(size=(samples, 6))
+    )
+    times = np.concatenate([np.linspace(1.0, traj.end_time + 0.5, 333), [traj.t0, traj.end_time]])
+    want = np.array([traj.sample(t)[0] for t in times])
+    np.testing.assert_array_equal(traj.positions_at(times), want)

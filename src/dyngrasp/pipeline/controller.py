@@ -634,7 +634,7 @@ class DynamicGraspController:
         rest = self.trajectory
         times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
         if len(times):
-            q = np.array([rest.sample(t)[0] for t in times])
+            q = rest.positions_at(times)
             clear = self._free_moving(q, self.poses_at(times)).all() and self._rest_free(
                 rest, cfg.guard_s
             )

@@ -258,6 +258,38 @@ def status(
 
 
 @njit(cache=True)
+def status_moving(
+    q, terms, index, prismatic, link, centre, radius, floor, first, bound,
+    in_link, in_centre, in_radius, in_first,
+    box, box_tested, cyl, cyl_tested, pairs, slack,
+    moved_box, boxes_at, moved_cyl, cyls_at, pad_box, pads_at,
+):  # fmt: skip
+    """:func:`status` of configuration i (N, dof) with part of the world where it is at
+    that configuration's time: the rows ``moved_box`` of ``box`` set to ``boxes_at[i]``
+    (N, k, 16), the rows ``moved_cyl`` of ``cyl`` to ``cyls_at[i]`` (N, m, 9), and the
+    boxes ``pad_box`` centred at ``pads_at[i]`` (N, 3) m. Written in place: the world is
+    left as at the last configuration."""
+    out = np.zeros(q.shape[0], np.int8)
+    frames = np.empty((terms.shape[0] + 1, 4, 4))
+    c = np.empty((centre.shape[0], 3))
+    bc = np.empty((bound.shape[0], 3))
+    ci = np.empty((in_centre.shape[0], 3))
+    for i in range(q.shape[0]):
+        for j in range(moved_box.shape[0]):
+            box[moved_box[j], :] = boxes_at[i, j]
+        for j in range(moved_cyl.shape[0]):
+            cyl[moved_cyl[j], :] = cyls_at[i, j]
+        for j in range(pad_box.shape[0]):
+            box[pad_box[j], 0:3] = pads_at[i]
+        out[i] = _status(
+            q[i], terms, index, prismatic, link, centre, radius, floor, first, bound,
+            in_link, in_centre, in_radius, in_first,
+            box, box_tested, cyl, cyl_tested, pairs, slack, frames, c, bc, ci,
+        )  # fmt: skip
+    return out
+
+
+@njit(cache=True)
 def _sphere_status(q, robot, world, slack, scratch):
     """:func:`_status` of one configuration with the argument tuples of
     :meth:`dyngrasp.planning.scene.PlanningScene.kernel_args`."""

@@ -287,10 +287,11 @@ class PlanningScene(CollisionChecker):
     ) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
         with the target ``name`` at ``poses[k]`` and the pad centre at ``pads[k]`` (m):
-        the sphere filter's verdicts per configuration, the exact check where it cannot
-        decide. ``clearance_m`` (m): closer than this to the target counts as colliding
-        (the filter proves a configuration free only with its spheres that far from the
-        target's primitives). The target and pad are left at the last pose."""
+        the sphere filter's verdicts per configuration (in one compiled loop), the exact
+        check where it cannot decide. ``clearance_m`` (m): closer than this to the target
+        counts as colliding (the filter proves a configuration free only with its spheres
+        that far from the target's primitives). The target and pad are left at the last
+        pose."""
         q = np.atleast_2d(np.asarray(q, float))
         pads = np.asarray(pads, float).reshape(-1, 3)
         if self.target is None or self._target_name != name or self.spheres is None:
@@ -301,19 +302,18 @@ class PlanningScene(CollisionChecker):
         boxes, cyls = self._primitive_rows(name, position, quat, 0.0)
         boxes[..., 15] = clearance_m
         cyls[..., 8] = clearance_m
-        out = np.empty(len(q), bool)
         saved, self.target_clearance = self.target_clearance, clearance_m
         try:
-            for k in range(len(q)):
-                self._world.replace_group(_TARGET, boxes[k], cyls[k])
-                self._world.move_box(_PAD, pads[k])
-                verdict = self.status(q[k : k + 1], ignore_target)[0]
-                if verdict == 0:
-                    self._place_target_body(poses[k])
-                    self._place_pad_body(pads[k])
-                    out[k] = self._exact_free(q[k], ignore_target)
-                else:
-                    out[k] = verdict > 0
+            if len(q):
+                self._world.replace_group(_TARGET, boxes[0], cyls[0])
+            st = self.spheres.status_moving(
+                q, ignore_target, self.margin, _TARGET, boxes, cyls, _PAD, pads
+            )
+            out = st > 0
+            for k in np.flatnonzero(st == 0):
+                self._place_target_body(poses[k])
+                self._place_pad_body(pads[k])
+                out[k] = self._exact_free(q[k], ignore_target)
         finally:
             self.target_clearance = saved
         self.checks += len(q)

@@ -361,6 +361,7 @@ class SphereFilter:
             reach = np.linalg.norm(outer.centre[sl] - mid, axis=1) + radius[sl]
             bound[h] = [*mid, reach.max()]
         self._status = compiled.status
+        self._status_moving = compiled.status_moving
         self._robot = (
             np.ascontiguousarray(c.terms),
             np.asarray(c.index, np.int64),
@@ -386,6 +387,8 @@ class SphereFilter:
         self._state = None
         # Compile (or load from numba's cache) now, not inside the first timed plan.
         self.status(np.zeros((1, spec.dof)), False, 0.0)
+        nothing = (np.zeros((1, 0, 16)), np.zeros((1, 0, 9)), -1, np.zeros((1, 3)))
+        self.status_moving(np.zeros((1, spec.dof)), False, 0.0, -1, *nothing)
 
     def _pack(self, ignore_target: bool) -> tuple:
         w = self.world
@@ -414,6 +417,38 @@ class SphereFilter:
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
         slack = margin_m + CONTACT_TOLERANCE_M
         return self._status(q, *self._robot, *self._pack(ignore_target), slack)
+
+    def status_moving(
+        self,
+        q: np.ndarray,
+        ignore_target: bool,
+        margin_m: float,
+        group: int,
+        boxes: np.ndarray,
+        cyls: np.ndarray,
+        pad_group: int,
+        pads: np.ndarray,
+    ) -> np.ndarray:
+        """:meth:`status` of configuration k of ``q`` (N, dof) with ``group``'s primitives
+        the packed rows ``boxes[k]`` (N, b, 16) and ``cyls[k]`` (N, c, 9) and the box of
+        ``pad_group`` centred at ``pads[k]`` (N, 3) m, in one compiled loop. The world
+        must hold b boxes and c cylinders of ``group`` already; it is left as at the
+        last configuration."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        w = self.world
+        world = self._pack(ignore_target)
+        return self._status_moving(
+            q,
+            *self._robot,
+            *world,
+            margin_m + CONTACT_TOLERANCE_M,
+            np.flatnonzero(w.box_group == group),
+            np.ascontiguousarray(boxes, dtype=float),
+            np.flatnonzero(w.cyl_group == group),
+            np.ascontiguousarray(cyls, dtype=float),
+            np.flatnonzero(w.box_group == pad_group),
+            np.ascontiguousarray(pads, dtype=float),
+        )
 
     def kernel_args(self, ignore_target: bool, margin_m: float) -> tuple:
         """(robot arrays, world arrays, slack) as the compiled edge check and search take

@@ -48,6 +48,19 @@ class JointTrajectory:
         v = (1 - f) * self.velocities[i] + f * self.velocities[i + 1]
         return q, v
 
+    def positions_at(self, times: np.ndarray) -> np.ndarray:
+        """Positions (N, dof) at absolute times ``times`` (N,) s, each the one
+        :meth:`sample` gives."""
+        s = (np.asarray(times, float) - self.t0) / self.dt
+        last = len(self.positions) - 1
+        inside = (s > 0) & (s < last)
+        i = np.where(inside, s, 0.0).astype(np.int64)
+        f = (s - i)[:, None]
+        q = (1 - f) * self.positions[i] + f * self.positions[np.minimum(i + 1, last)]
+        q[s <= 0] = self.positions[0]
+        q[s >= last] = self.positions[-1]
+        return q
+
     def resting_end(self, t: float) -> int:
         """Which constant end :meth:`sample` gives at ``t``: -1 its first sample (``t`` at
         or before ``t0``), 1 its last at rest (at or after the end), 0 neither."""
