@@ -5,9 +5,10 @@ Runs ``--tasks`` trials per (robot, scenario, method) in one process, one after 
 (the task lines are ``sample_task(robot, scenario, object, index, seed)``, the objects in
 turn), and wraps :meth:`DynamicGraspController.cycle` to keep each cycle's wall time and
 its parts (:data:`~dyngrasp.pipeline.controller.CYCLE_PARTS`). Per (robot, method): the
-pooled p50, p99 and max of the full cycle (ms) and each part's mean, p50 and p99, the number of
-cycles over 20 and 50 ms, and the trials' success. With ``--profile N`` the cycles (only
-they) also run under cProfile, and the N functions of most cumulative time print.
+pooled p50, p99 and max of the full cycle (ms), each part's mean, p50 and p99, the number
+of cycles over 20 and 50 ms, the longest cycles with their parts, and the trials'
+success. With ``--profile N`` the cycles (only they) also run under cProfile, and the N
+functions of most cumulative time print.
 
 Usage: python benchmarks/cycle_profile.py [--robot ur5,mico] [--method rm,rm+]
        [--scenario all] [--tasks 2] [--protocol dyngrasp] [--profile 0] [--json]
@@ -33,6 +34,8 @@ from dyngrasp.pipeline.trial import TrialOptions, run_trial
 
 #: Cycle wall times (ms) counted as over budget.
 OVER_MS = (20.0, 50.0)
+#: The longest cycles reported with their parts.
+WORST = 3
 
 
 class CycleTap:
@@ -83,6 +86,11 @@ def summary(cycles: list[float], parts: list[dict[str, float]]) -> dict:
         for k in ctl.CYCLE_PARTS
         if len(v := [p[k] for p in parts])
     }
+    worst = np.argsort(c)[::-1][:WORST]
+    out["worst_cycles_ms"] = [
+        {"cycle_ms": round(float(c[i]), 2), **{k: round(v, 2) for k, v in parts[i].items() if v}}
+        for i in worst
+    ]
     return out
 
 
@@ -131,6 +139,8 @@ def main() -> None:
                 f"p50 {s['p50_ms']} p99 {s['p99_ms']} max {s['max_ms']} ms, "
                 f">20 ms {s['over_20ms']}, >50 ms {s['over_50ms']}\n  parts mean/p50/p99: {parts}"
             )
+            for w in s["worst_cycles_ms"]:
+                print("  worst: " + " ".join(f"{k} {v}" for k, v in w.items()))
     if profiler is not None:
         out = io.StringIO()
         pstats.Stats(profiler, stream=out).sort_stats("cumulative").print_stats(a.profile)
