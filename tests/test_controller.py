@@ -983,26 +983,3 @@ def test_the_guard_leaves_a_clear_rest_alone():
     ctrl.observe(0.0, obj(0.0))
     cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))
     assert cmd.status is Status.NO_REACHABLE_GRASP and cmd.trajectory is None
-
-
-def test_pick_candidates_pair_each_pregrasp_solution_with_the_nearest_grasp_solution():
-    """PICKGRASP's batched candidates equal the definition row by row: a grasp's pre-grasp
-    solutions shifted toward the arm and sorted nearest first, each paired with the grasp
-    solution that, shifted toward it, is nearest it; a grasp missing either IK is left
-    out."""
-    rng = np.random.default_rng(3)
-    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]))
-    q_now = UR5.home + rng.uniform(-0.3, 0.3, UR5.dof)
-    sizes = [(3, 4), (0, 2), (5, 1), (2, 0)]  # (pre-grasp, grasp) solutions per grasp
-    pre_sols = [rng.uniform(-6.0, 6.0, (a, UR5.dof)) for a, _ in sizes]
-    grasp_sols = [rng.uniform(-6.0, 6.0, (b, UR5.dof)) for _, b in sizes]
-    cands = ctrl._pick_candidates(pre_sols + grasp_sols, len(sizes), q_now)
-    assert [c[0] for c in cands] == [0, 2]
-    for k, pre, dist, grasp in cands:
-        want = nearest_equivalent(UR5, pre_sols[k], q_now)
-        want = want[np.argsort(joint_distance(want, q_now))]
-        np.testing.assert_array_equal(pre, want)
-        np.testing.assert_array_equal(dist, joint_distance(want, q_now))
-        for q_pre, q_g in zip(pre, grasp, strict=True):
-            shifted = nearest_equivalent(UR5, grasp_sols[k], q_pre)
-            np.testing.assert_array_equal(q_g, shifted[np.argmin(joint_distance(shifted, q_pre))])

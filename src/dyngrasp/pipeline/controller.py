@@ -497,67 +497,55 @@ class DynamicGraspController:
         self.clock.charge("ik", time.perf_counter() - t_ik, count=len(targets))
         t_pick = self._lap("ik", t_ik)
         self._place_scene(pose)
-        # every grasp's pre-grasp solutions, nearest the arm first, each with the grasp
-        # solution nearest it, shifted in one batch and the pre-grasps checked in one
-        cands = self._pick_candidates(sols, n, q_now)
-        if not cands:
-            self._lap("pick", t_pick)
-            return None
-        pre_all = np.concatenate([c[1] for c in cands])
-        grasp_all = np.concatenate([c[3] for c in cands])
-        free_pre = self.scene.free(pre_all)
-        jump_ok = joint_distance(grasp_all, pre_all) <= self.cfg.max_waypoint_jump_rad * 4
         both = self.cfg.pick_cost == "both"
-        to_grasp = joint_distance(grasp_all, q_now) if both else None
+        # every grasp's pre-grasp solutions, nearest the arm first, shifted and checked in
+        # one batch
+        solved = [k for k in range(n) if len(sols[k]) and len(sols[n + k])]
+        cands = []
+        if solved:
+            pre_all = nearest_equivalent(
+                self.robot, np.concatenate([sols[k] for k in solved]), q_now
+            )
+            dist_all = joint_distance(pre_all, q_now)
+            start = 0
+            for k in solved:
+                end = start + len(sols[k])
+                order = np.argsort(dist_all[start:end])
+                cands.append(
+                    (k, pre_all[start:end][order], dist_all[start:end][order], sols[n + k])
+                )
+                start = end
+        free_pre = self.scene.free(np.concatenate([c[1] for c in cands])) if cands else []
         best = None
         start = 0
-        for k, pre, dist, _ in cands:
-            rows, start = range(start, start + len(pre)), start + len(pre)
-            for j, d_pre in zip(rows, dist, strict=True):
+        for k, pre, dist, grs in cands:
+            flags, start = free_pre[start : start + len(pre)], start + len(pre)
+            for q_pre, d_pre, pre_free in zip(pre, dist, flags, strict=True):
                 cost = float(d_pre)
                 if best is not None and cost >= best[0]:
                     break
-                if not free_pre[j] or not jump_ok[j]:
+                if not pre_free:
+                    continue
+                q_g = self._nearest_first(grs, q_pre)[0]
+                if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
                     continue
                 if both:
-                    cost += float(to_grasp[j])
+                    cost += float(joint_distance(q_g, q_now))
                     if best is not None and cost >= best[0]:
                         continue
-                q_g = grasp_all[j]
                 if (
                     self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]
                     and self.scene.free(q_g, ignore_target=True)[0]
                 ):
-                    best = (cost, int(idx[k]), pre_all[j], q_g)
+                    best = (cost, int(idx[k]), q_pre, q_g)
                     break
         self._lap("pick", t_pick)
         return None if best is None else best[1:]
 
-    def _pick_candidates(self, sols: list[np.ndarray], n: int, q_now: np.ndarray) -> list:
-        """PICKGRASP's candidates from the IK solutions ``sols`` of ``n`` pre-grasps and
-        then their ``n`` grasps: per grasp k with both solved, (k, its pre-grasp
-        solutions shifted by 2 pi multiples toward ``q_now`` within limits and sorted
-        nearest it first, their joint distances from it, and for each of them the grasp
-        solution nearest it, shifted toward it)."""
-        solved = [k for k in range(n) if len(sols[k]) and len(sols[n + k])]
-        if not solved:
-            return []
-        pre_all = nearest_equivalent(self.robot, np.concatenate([sols[k] for k in solved]), q_now)
-        dist_all = joint_distance(pre_all, q_now)
-        cands = []
-        start = 0
-        for k in solved:
-            end = start + len(sols[k])
-            order = np.argsort(dist_all[start:end])
-            pre = pre_all[start:end][order]
-            grs = np.broadcast_to(sols[n + k], (len(pre), *sols[n + k].shape))
-            shifted = nearest_equivalent(self.robot, grs, pre[:, None, :])
-            nearest = np.argmin(joint_distance(shifted, pre[:, None, :]), axis=1)
-            cands.append(
-                (k, pre, dist_all[start:end][order], shifted[np.arange(len(pre)), nearest])
-            )
-            start = end
-        return cands
+    def _nearest_first(self, sols: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """Solutions shifted by 2 pi multiples toward ``ref`` within limits, nearest first."""
+        sols = nearest_equivalent(self.robot, sols, ref)
+        return sols[np.argsort(joint_distance(sols, ref))]
 
     def _plan_to(self, arm: ArmState, goal: np.ndarray) -> tuple[Status, JointTrajectory | None]:
         """Motion to ``goal`` starting where the arm will be when the plan takes effect:
