@@ -4,7 +4,7 @@ verdicts agree with the exact check wherever it gives one."""
 import numpy as np
 import pytest
 
-from dyngrasp.geometry import Pose, yaw_quat
+from dyngrasp.geometry import Pose, pose_rows, yaw_quat
 from dyngrasp.planning.scene import PlanningScene
 from dyngrasp.planning.spheres import cover_box, cover_cylinder, inscribed
 from dyngrasp.robots import get_robot
@@ -225,6 +225,10 @@ def test_free_moving_agrees_with_placing_and_checking_one_at_a_time(robot, kind)
             single.append(scene.free(x, ignore_target=ignore)[0])
         np.testing.assert_array_equal(batched, single)
         assert 0 < batched.sum() < n  # the case has both verdicts
+        rows = pose_rows(poses)  # the poses as rows answer the same
+        np.testing.assert_array_equal(
+            scene.free_moving(q, "mustard_bottle", rows, pads, ignore_target=ignore), single
+        )
     scene.close()
 
 

@@ -10,6 +10,7 @@ Conventions used across the project:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -279,3 +280,11 @@ class Pose:
 
     def inverse(self) -> Pose:
         return Pose.from_matrix(invert_transform(self.matrix()))
+
+
+def pose_rows(poses: Sequence[Pose] | np.ndarray) -> np.ndarray:
+    """Poses as rows (N, 7) ``[x, y, z, qx, qy, qz, qw]`` (m, xyzw): from a sequence of
+    :class:`Pose`, or rows already (returned as a float array)."""
+    if isinstance(poses, np.ndarray):
+        return np.asarray(poses, float).reshape(-1, 7)
+    return np.array([[*x.position, *x.quat] for x in poses], float).reshape(-1, 7)

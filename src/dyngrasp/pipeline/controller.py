@@ -289,11 +289,6 @@ class DynamicGraspController:
         rows = self._predicted_rows(times)
         return make_transform(quat_to_matrix(rows[:, 3:]), rows[:, :3])
 
-    def poses_at(self, times: np.ndarray) -> list[Pose]:
-        """The predicted object poses at absolute times ``times`` (s), in one prediction
-        (each the same as :meth:`pose_at`'s)."""
-        return [Pose.from_list(row) for row in self._predicted_rows(times)]
-
     # ------------------------------------------------------------------ the loop
     def cycle(self, arm: ArmState) -> Command:
         """One iteration of Algorithm 1 at time ``arm.t``."""
@@ -344,22 +339,23 @@ class DynamicGraspController:
     def _place_scene(self, pose: Pose) -> None:
         """Put the target and the pad of the planning scene at the object pose ``pose``."""
         self.scene.set_target(self.object_name, pose)
-        self.scene.set_pad(self._pads([pose])[0])
+        self.scene.set_pad(self._pads(pose.position)[0])
 
-    def _pads(self, poses: list[Pose]) -> np.ndarray:
-        """The pad centres (N, 3) (m) under the object at ``poses``."""
-        pads = np.array([x.position for x in poses], float).reshape(-1, 3)
+    def _pads(self, positions: np.ndarray) -> np.ndarray:
+        """The pad centres (N, 3) (m) under the object at ``positions`` (N, 3) m."""
+        pads = np.array(positions, float).reshape(-1, 3)
         pads[:, 2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
         return pads
 
-    def _free_moving(self, q: np.ndarray, poses: list[Pose], ignore_target: bool = False):
-        """Collision-free flags of configurations ``q`` (N, dof), each with the target and
-        pad at the object pose of the same index."""
+    def _free_moving(self, q: np.ndarray, times: np.ndarray, ignore_target: bool = False):
+        """Collision-free flags of configurations ``q`` (N, dof), configuration k with the
+        target and pad where they are predicted at ``times[k]`` (absolute, s)."""
+        rows = self._predicted_rows(times)
         return self.scene.free_moving(
             q,
             self.object_name,
-            poses,
-            self._pads(poses),
+            rows,
+            self._pads(rows[:, :3]),
             ignore_target=ignore_target,
             clearance_m=self.cfg.target_clearance_m,
         )
@@ -603,7 +599,7 @@ class DynamicGraspController:
         q_end = traj.positions[-1]
         n = max(1, int(np.ceil(rest_s / self.cfg.waypoint_dt_s)))
         times = traj.end_time + np.linspace(0.0, rest_s, n + 1)[1:]
-        return bool(self._free_moving(np.tile(q_end, (n, 1)), self.poses_at(times)).all())
+        return bool(self._free_moving(np.tile(q_end, (n, 1)), times).all())
 
     def _guard(self, arm: ArmState) -> JointTrajectory | None:
         """A retreat when the cycle leaves the arm on its previous trajectory and that
@@ -623,9 +619,7 @@ class DynamicGraspController:
         times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
         if len(times):
             q = rest.positions_at(times)
-            clear = self._free_moving(q, self.poses_at(times)).all() and self._rest_free(
-                rest, cfg.guard_s
-            )
+            clear = self._free_moving(q, times).all() and self._rest_free(rest, cfg.guard_s)
         else:
             clear = self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
         if clear:
@@ -674,8 +668,7 @@ class DynamicGraspController:
         travelled = np.concatenate([[0.0], np.cumsum(step)])
         marks = np.unique(np.searchsorted(travelled, np.arange(0.0, travelled[-1], EDGE_STEP_RAD)))
         marks = np.append(marks, len(q) - 1)
-        poses = self.poses_at(traj.t0 + marks * traj.dt)
-        return bool(self._free_moving(q[marks], poses, ignore_target).all())
+        return bool(self._free_moving(q[marks], traj.t0 + marks * traj.dt, ignore_target).all())
 
     # ------------------------------------------------------------------ grasping
     def _can_grasp(self, arm: ArmState) -> bool:

@@ -14,12 +14,12 @@ over joints).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 import numpy as np
 
-from dyngrasp.geometry import Pose
+from dyngrasp.geometry import Pose, pose_rows
 
 #: Largest joint-space step (rad, max over joints) between checked configurations on an edge.
 EDGE_STEP_RAD = 0.05
@@ -90,13 +90,14 @@ class CollisionChecker(ABC):
         self,
         q: np.ndarray,
         name: str,
-        poses: list[Pose],
+        poses: Sequence[Pose] | np.ndarray,
         pads: np.ndarray,
         ignore_target: bool = False,
         clearance_m: float = 0.0,
     ) -> np.ndarray:
         """Collision-free flags (N,) of configurations ``q`` (N, dof), configuration k
-        checked with the target ``name`` at ``poses[k]`` and the pad centre at
+        checked with the target ``name`` at ``poses[k]`` (a :class:`Pose`, or a row of
+        :func:`~dyngrasp.geometry.pose_rows`) and the pad centre at
         ``pads[k]`` (m, (N, 3)), as the target moves along a timed trajectory; the target
         and pad are left at the last pose. ``clearance_m`` (m): a configuration closer
         than this to the target counts as colliding with it (not with ``ignore_target``).
@@ -106,8 +107,8 @@ class CollisionChecker(ABC):
         out = np.empty(len(q), bool)
         saved, self.target_clearance = self.target_clearance, 0.0 if ignore_target else clearance_m
         try:
-            for k, (x, pose, pad) in enumerate(zip(q, poses, pads, strict=True)):
-                self.set_target(name, pose)
+            for k, (x, row, pad) in enumerate(zip(q, pose_rows(poses), pads, strict=True)):
+                self.set_target(name, Pose.from_list(row))
                 self.set_pad(np.asarray(pad, float))
                 out[k] = self.free(x, ignore_target)[0]
         finally:

@@ -29,13 +29,14 @@ from __future__ import annotations
 
 import gc
 import weakref
+from collections.abc import Sequence
 from dataclasses import fields
 
 import numpy as np
 
 from dyngrasp.bullet import connect_direct, joint_indices, quiet_stdout
 from dyngrasp.bullet import pybullet as p
-from dyngrasp.geometry import Pose, quat_to_matrix
+from dyngrasp.geometry import Pose, pose_rows, quat_to_matrix
 from dyngrasp.objects.models import object_model
 from dyngrasp.objects.registry import get_object
 from dyngrasp.physical import PAD_SIZE_M
@@ -280,7 +281,7 @@ class PlanningScene(CollisionChecker):
         self,
         q: np.ndarray,
         name: str,
-        poses: list[Pose],
+        poses: Sequence[Pose] | np.ndarray,
         pads: np.ndarray,
         ignore_target: bool = False,
         clearance_m: float = 0.0,
@@ -297,9 +298,8 @@ class PlanningScene(CollisionChecker):
         if self.target is None or self._target_name != name or self.spheres is None:
             return super().free_moving(q, name, poses, pads, ignore_target, clearance_m)
         clearance_m = 0.0 if ignore_target else clearance_m
-        position = np.array([x.position for x in poses], float)
-        quat = np.array([x.quat for x in poses], float)
-        boxes, cyls = self._primitive_rows(name, position, quat, 0.0)
+        rows = pose_rows(poses)
+        boxes, cyls = self._primitive_rows(name, rows[:, :3], rows[:, 3:], 0.0)
         boxes[..., 15] = clearance_m
         cyls[..., 8] = clearance_m
         saved, self.target_clearance = self.target_clearance, clearance_m
@@ -311,14 +311,14 @@ class PlanningScene(CollisionChecker):
             )
             out = st > 0
             for k in np.flatnonzero(st == 0):
-                self._place_target_body(poses[k])
+                self._place_target_body(Pose.from_list(rows[k]))
                 self._place_pad_body(pads[k])
                 out[k] = self._exact_free(q[k], ignore_target)
         finally:
             self.target_clearance = saved
         self.checks += len(q)
         if len(q):
-            self._place_target_body(poses[-1])
+            self._place_target_body(Pose.from_list(rows[-1]))
             self._place_pad_body(pads[-1])
             boxes[-1][..., 15] = 0.0
             cyls[-1][..., 8] = 0.0
