@@ -16,6 +16,7 @@ from dyngrasp.robots import (
     jacobian,
     link_frames,
     nearest_equivalent,
+    nearest_solution,
     robot_from_urdf,
     robot_info,
     robot_names,
@@ -496,3 +497,23 @@ def test_compiled_ik_rotation_vector_matches_scipy(angle_deg):
             assert min(np.abs(got - rv).max(), np.abs(got + rv).max()) < 1e-9
         else:
             np.testing.assert_allclose(got, rv, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["ur5", "mico", "panda"])
+def test_nearest_solution_is_the_nearest_shifted_equivalent_bit_for_bit(name):
+    """The compiled choice equals shifting every solution toward the reference and taking
+    the nearest, bit for bit: ties, signed zeros and joints whose range holds no
+    equivalent included."""
+    spec = get_robot(name)
+    rng = np.random.default_rng(7)
+    for trial in range(3000):
+        sols = rng.uniform(-7.0, 7.0, (int(rng.integers(1, 9)), spec.dof))
+        if trial % 3 == 0:
+            sols[int(rng.integers(len(sols)))] = sols[0]
+        if trial % 5 == 0:
+            sols = np.round(sols, 1)  # exact zeros of both signs
+        ref = rng.uniform(-4.0, 4.0, spec.dof)
+        shifted = nearest_equivalent(spec, sols, ref)
+        want = shifted[np.argmin(np.linalg.norm(shifted - ref, axis=-1))]
+        got = nearest_solution(spec, sols, ref)
+        np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))

@@ -53,7 +53,14 @@ from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
 from dyngrasp.prediction import Predictor
-from dyngrasp.robots import RobotSpec, fk, nearest_equivalent, solve_ik, solve_ik_path
+from dyngrasp.robots import (
+    RobotSpec,
+    fk,
+    nearest_equivalent,
+    nearest_solution,
+    solve_ik,
+    solve_ik_path,
+)
 
 #: The original code's closing time (s) in its final approach: the hand closes over
 #: 0.2 s while following the object (the paper's t'' = 0.1 s).
@@ -266,6 +273,7 @@ class DynamicGraspController:
         home = fk(robot, robot.home)[None]
         solve_ik(robot, home, seeds=robot.home[None], n_random_seeds=0)
         solve_ik_path(robot, home, robot.home, self.cfg.max_waypoint_jump_rad)
+        nearest_solution(robot, robot.home[None], robot.home)
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
@@ -522,7 +530,7 @@ class DynamicGraspController:
                     break
                 if not pre_free:
                     continue
-                q_g = self._nearest_first(grs, q_pre)[0]
+                q_g = nearest_solution(self.robot, grs, q_pre)
                 if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
                     continue
                 if both:
@@ -537,11 +545,6 @@ class DynamicGraspController:
                     break
         self._lap("pick", t_pick)
         return None if best is None else best[1:]
-
-    def _nearest_first(self, sols: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """Solutions shifted by 2 pi multiples toward ``ref`` within limits, nearest first."""
-        sols = nearest_equivalent(self.robot, sols, ref)
-        return sols[np.argsort(joint_distance(sols, ref))]
 
     def _plan_to(self, arm: ArmState, goal: np.ndarray) -> tuple[Status, JointTrajectory | None]:
         """Motion to ``goal`` starting where the arm will be when the plan takes effect:

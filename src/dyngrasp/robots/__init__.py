@@ -9,7 +9,7 @@ once; :func:`solve_ik` returns every IK solution of many TCP targets.
 """
 
 from dyngrasp.robots.from_urdf import robot_from_urdf
-from dyngrasp.robots.ik import nearest_equivalent, solve_ik, solve_ik_path
+from dyngrasp.robots.ik import nearest_equivalent, nearest_solution, solve_ik, solve_ik_path
 from dyngrasp.robots.kinematics import fk, jacobian, link_frames
 from dyngrasp.robots.registry import (
     builtin_robot_names,
@@ -28,6 +28,7 @@ __all__ = [
     "jacobian",
     "link_frames",
     "nearest_equivalent",
+    "nearest_solution",
     "robot_from_urdf",
     "robot_info",
     "robot_names",

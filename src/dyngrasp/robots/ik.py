@@ -124,6 +124,20 @@ def nearest_equivalent(spec: RobotSpec, q, reference) -> np.ndarray:
     return np.where(feasible, np.clip(best, lo, hi), q)
 
 
+def nearest_solution(spec: RobotSpec, sols: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Of the IK solutions ``sols`` (K >= 1, dof), the one nearest ``reference`` (dof,) in
+    joint space once each is shifted by :func:`nearest_equivalent` toward it, shifted (the
+    first of the nearest on a tie); in one compiled call."""
+    from dyngrasp.robots.ik_compiled import nearest_shifted
+
+    return nearest_shifted(
+        np.ascontiguousarray(sols, dtype=float),
+        np.ascontiguousarray(reference, dtype=float),
+        spec.lower,
+        spec.upper,
+    )
+
+
 def _within_limits(spec: RobotSpec, q: np.ndarray, eps: float = 1e-9) -> np.ndarray:
     return np.all((q >= spec.lower - eps) & (q <= spec.upper + eps), axis=-1)
 

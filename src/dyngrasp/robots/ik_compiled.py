@@ -301,3 +301,36 @@ def solve_path(targets, q0, chain, limits, settings, max_jump):
             out[k, c] = q[c]
             prev[c] = q[c]
     return out, m
+
+
+@njit(cache=True)
+def nearest_shifted(sols, ref, lower, upper):
+    """The row of ``sols`` (K >= 1, dof) nearest ``ref`` (dof,) in joint space once each is
+    shifted by multiples of 2 pi toward ``ref`` within ``[lower, upper]``, shifted: the
+    first of the nearest where several tie. Each step is the one
+    :func:`~dyngrasp.robots.ik.nearest_equivalent` and the joint distance take, in the
+    same order, so the row and its values are theirs."""
+    dof = sols.shape[1]
+    out = np.empty(dof)
+    row = np.empty(dof)
+    best = np.inf
+    for k in range(sols.shape[0]):
+        s = 0.0
+        for j in range(dof):
+            q = sols[k, j]
+            near = q + TWO_PI * np.rint((ref[j] - q) / TWO_PI)
+            lo = q + TWO_PI * math.ceil((lower[j] - q) / TWO_PI - 1e-12)
+            hi = q + TWO_PI * math.floor((upper[j] - q) / TWO_PI + 1e-12)
+            if lo <= hi + 1e-12:  # np.clip(near, lo, hi), its comparisons (signed zeros)
+                x = near if near > lo else lo
+                x = x if x < hi else hi
+            else:
+                x = q
+            row[j] = x
+            d = x - ref[j]
+            s += d * d
+        dist = math.sqrt(s)
+        if dist < best:
+            best = dist
+            out[:] = row
+    return out
