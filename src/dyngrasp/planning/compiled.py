@@ -242,19 +242,15 @@ def status(
     box, box_tested, cyl, cyl_tested, pairs, slack,
 ):  # fmt: skip
     """Per configuration of ``q`` (N, dof): 1 proven free, -1 proven in collision, 0
-    neither."""
-    out = np.zeros(q.shape[0], np.int8)
-    frames = np.empty((terms.shape[0] + 1, 4, 4))
-    c = np.empty((centre.shape[0], 3))
-    bc = np.empty((bound.shape[0], 3))
-    ci = np.empty((in_centre.shape[0], 3))
-    for i in range(q.shape[0]):
-        out[i] = _status(
-            q[i], terms, index, prismatic, link, centre, radius, floor, first, bound,
-            in_link, in_centre, in_radius, in_first,
-            box, box_tested, cyl, cyl_tested, pairs, slack, frames, c, bc, ci,
-        )  # fmt: skip
-    return out
+    neither (:func:`status_moving` with nothing moving)."""
+    none = np.empty(0, np.int64)
+    return status_moving(
+        q, terms, index, prismatic, link, centre, radius, floor, first, bound,
+        in_link, in_centre, in_radius, in_first,
+        box, box_tested, cyl, cyl_tested, pairs, slack,
+        none, np.empty((q.shape[0], 0, 16)), none, np.empty((q.shape[0], 0, 9)),
+        none, np.empty((q.shape[0], 3)),
+    )  # fmt: skip
 
 
 @njit(cache=True)

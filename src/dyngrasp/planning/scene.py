@@ -458,7 +458,7 @@ class PlanningScene(CollisionChecker):
         """Per configuration of ``q`` (N, dof): 1 the sphere filter proves it free, -1 in
         collision, 0 neither (all 0 without the filter)."""
         if self.spheres is None:
-            return np.zeros(len(q), np.int8)
+            return super().status(q, ignore_target)
         return self.spheres.status(q, ignore_target, self.margin)
 
     def kernel_args(self, ignore_target: bool) -> tuple:
