@@ -80,6 +80,23 @@ def test_predict_many_matches_predict():
     np.testing.assert_allclose(np.linalg.norm(many[:, 3:], axis=1), 1.0)
 
 
+def test_turning_about_z_is_the_quaternion_product_bit_for_bit():
+    """The yaw extrapolation's product equals ``quat_multiply(yaw_quat(yaw), q)`` in every
+    bit, signed zeros included."""
+    from dyngrasp.prediction.base import turned_about_z
+
+    rng = np.random.default_rng(5)
+    for k in range(300):
+        q = rng.normal(size=4)
+        if k % 3 == 0:
+            q[rng.integers(4, size=2)] = rng.choice([0.0, -0.0], size=2)
+        q /= np.linalg.norm(q)
+        yaw = rng.normal(0.0, 2.0, 9)
+        yaw[:2] = (0.0, -0.0)
+        got, want = turned_about_z(yaw, q), quat_multiply(yaw_quat(yaw), q[None])
+        assert got.tobytes() == want.tobytes()
+
+
 @pytest.mark.parametrize("name", ["kf", "kf-cv", "cv"])
 def test_yaw_rate_of_a_tilted_spinning_object(name):
     # 0.5 rad/s for 20 s: the yaw wraps past +-pi more than once.

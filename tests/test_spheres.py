@@ -115,6 +115,33 @@ def test_a_tolerated_penetration_is_not_proven_a_collision():
         exact.close()
 
 
+@pytest.mark.parametrize("margin_m", [None, 0.01])
+def test_verdicts_when_asked_are_the_batch_verdicts_with_exact_checks_only_when_asked(margin_m):
+    """``free_when_asked`` answers each configuration as ``free`` does (at the margin it was
+    made with, whatever the scene's margin when asked), and runs the exact check only on
+    undecided configurations that are asked for, once each."""
+    spec = get_robot("ur5")
+    rng = np.random.default_rng(4)
+    q = np.clip(spec.home + rng.normal(0.0, 0.6, (400, spec.dof)), spec.lower, spec.upper)
+    scene = _cluttered(spec)
+    try:
+        with scene._at_margin(margin_m):
+            undecided = scene.status(q) == 0
+        expected = scene.free(q, margin_m=margin_m)
+        exact = []
+        original = scene._exact_free
+        scene._exact_free = lambda x, ignore: exact.append(x) or original(x, ignore)
+        lazy = scene.free_when_asked(q, margin_m=margin_m)
+        assert len(lazy) == len(q) and not exact
+        asked = np.arange(0, len(q), 3)
+        with scene._at_margin(0.05):  # the scene's margin when asked does not matter
+            got = [lazy[i] for i in asked] + [lazy[i] for i in asked]
+        np.testing.assert_array_equal(got, np.tile(expected[asked], 2))
+        assert len(exact) == np.count_nonzero(undecided[asked]) > 0
+    finally:
+        scene.close()
+
+
 def test_bisection_order_is_coarse_to_fine_permutation():
     from dyngrasp.planning.compiled import bisection_order
 

@@ -502,8 +502,9 @@ class DynamicGraspController:
         t_pick = self._lap("ik", t_ik)
         self._place_scene(pose)
         both = self.cfg.pick_cost == "both"
-        # every grasp's pre-grasp solutions, nearest the arm first, shifted and checked in
-        # one batch
+        # every grasp's pre-grasp solutions, nearest the arm first, shifted in one batch;
+        # the cheap collision test runs on all of them, the exact check only on those the
+        # search reaches
         solved = [k for k in range(n) if len(sols[k]) and len(sols[n + k])]
         cands = []
         if solved:
@@ -519,16 +520,18 @@ class DynamicGraspController:
                     (k, pre_all[start:end][order], dist_all[start:end][order], sols[n + k])
                 )
                 start = end
-        free_pre = self.scene.free(np.concatenate([c[1] for c in cands])) if cands else []
+        free_pre = (
+            self.scene.free_when_asked(np.concatenate([c[1] for c in cands])) if cands else []
+        )
         best = None
         start = 0
         for k, pre, dist, grs in cands:
-            flags, start = free_pre[start : start + len(pre)], start + len(pre)
-            for q_pre, d_pre, pre_free in zip(pre, dist, flags, strict=True):
+            first, start = start, start + len(pre)
+            for i, (q_pre, d_pre) in enumerate(zip(pre, dist, strict=True)):
                 cost = float(d_pre)
                 if best is not None and cost >= best[0]:
                     break
-                if not pre_free:
+                if not free_pre[first + i]:
                     continue
                 q_g = nearest_solution(self.robot, grs, q_pre)
                 if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:

@@ -67,6 +67,15 @@ class CollisionChecker(ABC):
         self.checks += len(q)
         return out
 
+    def free_when_asked(
+        self, q: np.ndarray, ignore_target: bool = False, margin_m: float | None = None
+    ) -> LazyVerdicts:
+        """The flags :meth:`free` gives for configurations ``q`` (N, dof), each computed when
+        it is first asked for: :meth:`status` runs on all of them now, :meth:`_exact_free`
+        only on an undecided one that is asked for. For a search that stops early (the
+        scene must not change while the verdicts are asked for)."""
+        return LazyVerdicts(self, np.atleast_2d(q), ignore_target, margin_m)
+
     @contextmanager
     def _at_margin(self, margin_m: float | None) -> Iterator[None]:
         """:attr:`margin` set to ``margin_m`` (None: unchanged) inside the block."""
@@ -168,6 +177,34 @@ class CollisionChecker(ABC):
         if key is None:
             key = self._exact_key = compiled.register_exact(self)
         return (False, *kernel_args_without_spheres(), key, ignore_target)
+
+
+class LazyVerdicts:
+    """Collision-free flags of configurations (N, dof), from
+    :meth:`CollisionChecker.free_when_asked`: ``verdicts[i]`` is :meth:`CollisionChecker.free`'s
+    flag for configuration i, its exact check run at the first asking and kept."""
+
+    def __init__(
+        self, checker: CollisionChecker, q: np.ndarray, ignore_target: bool, margin_m: float | None
+    ) -> None:
+        margin_m = checker.margin if margin_m is None else margin_m
+        self._checker, self._q, self._ignore, self._margin = checker, q, ignore_target, margin_m
+        with checker._at_margin(margin_m):
+            self._status = checker.status(q, ignore_target)
+        self._exact: dict[int, bool] = {}
+        checker.checks += len(q)
+
+    def __len__(self) -> int:
+        return len(self._q)
+
+    def __getitem__(self, i: int) -> bool:
+        st = self._status[i]
+        if st != 0:
+            return bool(st > 0)
+        if i not in self._exact:
+            with self._checker._at_margin(self._margin):
+                self._exact[i] = bool(self._checker._exact_free(self._q[i], self._ignore))
+        return self._exact[i]
 
 
 class EdgeChecker:

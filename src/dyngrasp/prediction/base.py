@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dyngrasp.errors import DyngraspError
-from dyngrasp.geometry import Pose, quat_multiply, quat_to_matrix, wrap_angle, yaw_quat
+from dyngrasp.geometry import Pose, quat_to_matrix, wrap_angle
 
 __all__ = [
     "MIN_DT_S",
@@ -98,6 +98,21 @@ def yaw_about_world_z(r_rel: np.ndarray) -> float:
     orientation of the same object).
     """
     return float(np.arctan2(r_rel[1, 0] - r_rel[0, 1], r_rel[0, 0] + r_rel[1, 1]))
+
+
+def turned_about_z(yaw: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Quaternions (N, 4) xyzw: ``quat`` (4,) turned by each of ``yaw`` (N,) rad about world
+    z, the product ``yaw_quat(yaw) * quat`` computed term for term as
+    :func:`~dyngrasp.geometry.quat_multiply` does (the same floating-point results, its
+    zero terms included), without its general broadcasting."""
+    bx, by, bz, bw = (float(v) for v in np.asarray(quat, dtype=float).reshape(4))
+    s, c = np.sin(yaw / 2), np.cos(yaw / 2)
+    out = np.empty((len(yaw), 4))
+    out[:, 0] = c * bx + 0.0 * bw + 0.0 * bz - s * by
+    out[:, 1] = c * by - 0.0 * bz + 0.0 * bw + s * bx
+    out[:, 2] = c * bz + 0.0 * by - 0.0 * bx + s * bw
+    out[:, 3] = c * bw - 0.0 * bx - 0.0 * by - s * bz
+    return out
 
 
 class YawRateEstimator:
@@ -164,7 +179,7 @@ class YawRateEstimator:
         """Quaternions (H, 4) xyzw: ``quat_last`` turned about world z to each horizon (s)."""
         h = np.asarray(horizons, dtype=float).reshape(-1)
         dyaw = self._offset + self._rate * h
-        return quat_multiply(yaw_quat(dyaw), np.asarray(quat_last, dtype=float)[None, :])
+        return turned_about_z(dyaw, quat_last)
 
 
 class Predictor(ABC):
