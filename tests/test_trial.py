@@ -307,3 +307,35 @@ def test_under_fall_a_tracked_target_that_falls_3_cm_ends_the_trial(drop_m, ends
     else:
         assert fall.sim_time_s > 1.0  # tipped, not fallen: it went on
     assert run_trial(task, replace(FAST, knock_over="fall")).success
+
+
+class _Events:
+    """Records the order of pose frames ("frame") and controller cycles ("cycle")."""
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+
+    def start(self, world, controller) -> None:
+        pass
+
+    def observe(self, t, pose) -> None:
+        self.events.append("frame")
+
+    def cycle(self, cmd) -> None:
+        self.events.append("cycle")
+
+    def after_step(self, world) -> None:
+        pass
+
+
+@pytest.mark.parametrize("clock", ["budget", "measured"])
+def test_cycling_on_observations_starts_no_cycle_without_a_new_frame(clock):
+    """Under ``cycle_on="observation"`` a pose frame arrives between any two cycles (and
+    before the first), whichever clock charges the cycles; the trial still grasps."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    seen = _Events()
+    opts = replace(FAST, method="rm", clock=clock, cycle_on="observation")
+    r = run_trial(task, opts, observers=[seen])
+    assert r.success, r.failure_reason
+    runs = "".join("c" if e == "cycle" else "f" for e in seen.events)
+    assert runs.count("c") > 3 and "cc" not in runs and runs[0] == "f"

@@ -29,7 +29,7 @@ from typing import Any
 from dyngrasp.errors import DyngraspError
 from dyngrasp.objects.registry import MODEL_KINDS
 from dyngrasp.physical import SLAB_SIZE_M, SOLVER_ITERATIONS
-from dyngrasp.pipeline.clock import CLOCK_MODES, DEFAULT_CLOCK
+from dyngrasp.pipeline.clock import CLOCK_MODES, CYCLE_TRIGGERS, DEFAULT_CLOCK
 from dyngrasp.pipeline.config import (
     CANGRASP_MODES,
     EXECUTIONS,
@@ -206,6 +206,14 @@ OPTIONS: tuple[Option, ...] = (
         bounds_from="100: a controller a hundred times slower than this machine",
         applies_when=("clock", ("measured",)),
         **_POSITIVE,
+    ),
+    Option(
+        "cycle_on",
+        str,
+        CYCLE_TRIGGERS[0],
+        "when the next control cycle starts: ready as soon as the last one's computation is"
+        " charged, observation also not before a new pose frame",
+        choices=CYCLE_TRIGGERS,
     ),
     Option(
         "object_kind",

@@ -18,6 +18,11 @@ BUDGET_S = {"rank": 0.135, "ik": 0.01, "plan": 0.14, "check": 0.0}
 CLOCK_MODES = ("budget", "measured")
 #: The paper's clock, the default of every trial.
 DEFAULT_CLOCK = "budget"
+#: When the trial loop starts the controller's next cycle: ``ready``, as soon as the last
+#: cycle's charged computation time has passed (the paper's loop); ``observation``, also
+#: not before a pose frame newer than the one the last cycle saw has arrived (a cycle
+#: without new information replans on what the last one knew).
+CYCLE_TRIGGERS = ("ready", "observation")
 
 
 @dataclass

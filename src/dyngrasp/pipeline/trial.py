@@ -318,6 +318,9 @@ def _drive(
     rest = judge.rest_height(world) if opts.knock_over == "fall" else None
     log = TrialLog() if log is None else log
     executing = latest = None
+    # the stamps of the newest pose frame delivered and of the one the last cycle saw
+    newest = seen = None
+    fresh_only = opts.cycle_on == "observation"
     limit = world.motion.duration
     try:
         while True:
@@ -329,10 +332,17 @@ def _drive(
             t1 = clock()
             parts["sensor"] += t1 - t0
             for stamp, pose in delivered:
+                newest = stamp
                 ctrl.observe(stamp, pose)
                 for o in observers:
                     o.observe(stamp, pose)
-            if pending is None and done_at is None and t >= busy_until - 1e-9:
+            if (
+                pending is None
+                and done_at is None
+                and t >= busy_until - 1e-9
+                and not (fresh_only and newest == seen)
+            ):
+                seen = newest
                 q, qd = world.arm_state()
                 cmd = ctrl.cycle(ArmState(t, q, qd))
                 latest = cmd.status
