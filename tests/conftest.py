@@ -18,6 +18,23 @@ def _user_data_directory(tmp_path_factory):
     mp.undo()
 
 
+@pytest.fixture
+def bare_robot(tmp_path, monkeypatch) -> str:
+    """A robot of the user's, ``arm`` (the UR5's simulated URDF), registered in a fresh user
+    data directory with no artifact built: what ``run`` and ``bench`` must refuse."""
+    from dyngrasp.robots import builtin_robot_names, get_robot, write_urdf
+    from dyngrasp.robots.user import RobotChoices, add_robot
+
+    monkeypatch.setenv("DYNGRASP_DATA", str(tmp_path / "bare-robot-data"))
+    ur5 = get_robot("ur5")
+    urdf = write_urdf("ur5", tmp_path / "arm.urdf")
+    choices = RobotChoices(
+        ur5.arm_joints, ur5.gripper_joints, ur5.tcp_link, ur5.backoff_m, home=tuple(ur5.home)
+    )
+    add_robot("arm", urdf, choices, builtin_robot_names())
+    return "arm"
+
+
 @pytest.fixture(scope="session")
 def recorded(tmp_path_factory):
     """One short trial (the default of ``dyngrasp run``: a UR5, method rm, the mustard

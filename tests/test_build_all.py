@@ -18,6 +18,7 @@ from dyngrasp.build_all import (
 )
 from dyngrasp.cli import main
 from dyngrasp.files import user_artifact_dir
+from dyngrasp.objects.registry import object_names
 
 
 class Clock:
@@ -45,11 +46,15 @@ def test_a_full_artifact_serves_a_quick_request_not_the_reverse():
     assert not serves(None, quick=True)
 
 
-def test_the_shipped_artifacts_are_found_full():
-    for step in plan_steps("ur5", ["cube"]):
+@pytest.mark.parametrize("robot", ["ur5", "mico", "panda"])
+def test_the_shipped_artifacts_are_found_full(robot):
+    for step in plan_steps(robot, object_names()):
         level, where = artifact_level(step)
         assert level == "full", where
-    assert artifact_level(Step("grasps", "panda", "cube"))[0] is None
+
+
+def test_a_new_robot_has_no_artifact(bare_robot):
+    assert artifact_level(Step("grasps", bare_robot, "cube"))[0] is None
 
 
 def test_the_estimate_counts_every_bar_unit():

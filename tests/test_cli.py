@@ -370,9 +370,12 @@ def test_sweep_robot_all_without_artifacts_is_every_robot_trials_can_run(
     )
 
 
-def test_sweep_robot_all_names_the_robots_lacking_artifacts(tmp_path, monkeypatch, capsys):
+def test_sweep_robot_all_names_the_robots_lacking_artifacts(
+    bare_robot, tmp_path, monkeypatch, capsys
+):
     lacking = _lacking({"grasps", "reachability", "motion-aware"}, ["cube"])
-    assert "ur5" not in lacking and "mico" not in lacking  # shipped
+    assert bare_robot in lacking
+    assert not {"ur5", "mico", "panda"} & set(lacking)  # shipped
     got = _no_sweep(monkeypatch)
     assert main(_sweep_argv(tmp_path, "--robot", "all", "--method", "rm", "--json")) == 0
     kept = [r for r in robot_names() if r not in lacking]
@@ -382,11 +385,9 @@ def test_sweep_robot_all_names_the_robots_lacking_artifacts(tmp_path, monkeypatc
         assert f"{r}, which lacks" in err
 
 
-def test_sweep_of_a_robot_lacking_artifacts_says_so(tmp_path, monkeypatch, capsys):
-    lacking = _lacking({"reachability"})
-    if not lacking:
-        pytest.skip("every registered robot has a shipped reachability map")
-    robot = next(iter(lacking))
+def test_sweep_of_a_robot_lacking_artifacts_says_so(bare_robot, tmp_path, monkeypatch, capsys):
+    robot = bare_robot
+    assert robot in _lacking({"reachability"})
     _no_sweep(monkeypatch)
     assert main(_sweep_argv(tmp_path, "--robot", robot, "--method", "reach")) == 2
     err = _one_line(capsys)
@@ -408,7 +409,7 @@ def test_sweep_trial_ids_are_those_of_build_grid(tmp_path, monkeypatch):
     assert spec.tid == expected.tid == "6b11c45e89d8302de75c"  # the id 0.5.0's CLI gave
 
 
-def test_part_benchmark_robot_all(monkeypatch, capsys):
+def test_part_benchmark_robot_all(bare_robot, monkeypatch, capsys):
     import dyngrasp.planning.bench as pb
     import dyngrasp.reachability.bench as rb
 
@@ -420,6 +421,7 @@ def test_part_benchmark_robot_all(monkeypatch, capsys):
     assert main(["bench", "reachability", "--robot", "all"]) == 0
     cap = capsys.readouterr()
     lacking = _lacking({"reachability"})
+    assert bare_robot in lacking
     assert list(json.loads(cap.out)) == [r for r in robot_names() if r not in lacking]
     assert all(r in cap.err for r in lacking)
     assert main(["bench", "planning", "--robot", "mico"]) == 0

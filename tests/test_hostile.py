@@ -304,12 +304,6 @@ CASES: list[tuple[str, list[str], str]] = [
     ("object_add_text", ["object", "add", "thing", "--mesh", "{file.txt}"], "format .txt"),
     ("object_add_bad_name", ["object", "add", "Thing!", "--mesh", "{file.txt}"], "not allowed"),
     ("robot_remove_unknown", ["robot", "remove", "nobody"], "no robot 'nobody' of yours"),
-    ("run_panda", ["run", "--robot", "panda", "--method", "rm"], "build all --robot panda"),
-    (
-        "bench_panda",
-        [*SWEEP[:2], "rm", *SWEEP[3:], "--robot", "panda", "--db", "@out/r"],
-        "build all --robot panda",
-    ),
     ("run_unknown_method", ["run", "--method", "magic"], "--method"),
     ("bench_empty_object", [*SWEEP[:3], "--object", "", "--db", "@out/r"], "unknown object"),
     ("bench_empty_method", ["bench", "--method", ",", "--db", "@out/r"], "unknown method"),
@@ -446,6 +440,21 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(
 
 def test_at_least_sixty_cases():
     assert len(CASES) >= 60 and len({c[0] for c in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("command", ["run", "bench"])
+def test_a_robot_without_artifacts_is_refused_with_the_command_that_builds_them(
+    command, bare_robot, tmp_path, capsys
+):
+    db = tmp_path / "r.sqlite"
+    argv = {
+        "run": ["run", "--robot", bare_robot, "--method", "rm"],
+        "bench": [*SWEEP[:2], "rm", *SWEEP[3:], "--robot", bare_robot, "--db", str(db)],
+    }[command]
+    assert _exit(argv) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("dyngrasp: error: ") and f"build all --robot {bare_robot}" in line
+    assert not db.exists()
 
 
 # ---------------------------------------------------------------------------- the store
