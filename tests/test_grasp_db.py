@@ -183,3 +183,25 @@ def test_a_database_is_read_once_and_again_when_its_file_changes(tmp_path):
     assert not first.success_rate.flags.writeable
     save_grasp_database("ur5", "cube", arrays(0.9), {}, tmp_path)
     np.testing.assert_array_equal(load_grasp_database("ur5", "cube", tmp_path).success_rate, 0.9)
+
+
+@pytest.mark.parametrize("robot", ["ur5", "mico", "panda"])
+def test_shipped_grasps_leave_the_open_hand_clear_of_the_mesh(robot):
+    """The sampler's guarantee holds in every shipped database: at each grasp the open hand
+    penetrates the object's mesh by no more than the controller's grasp margin
+    (``benchmarks/grasp_standin.py`` measures the stand-in the planning scene checks)."""
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "benchmarks" / "grasp_standin.py"
+    spec = importlib.util.spec_from_file_location("grasp_standin", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+
+    from dyngrasp.objects.registry import object_names
+    from dyngrasp.pipeline.config import ControllerConfig
+
+    margin = ControllerConfig().grasp_margin_m
+    for obj in object_names():
+        got = module.over_margin(robot, obj, margin)
+        assert got["grasps"] == 100 and got["mesh"] == 0.0, (obj, got)
