@@ -632,6 +632,32 @@ def test_grasp_switches_when_another_grasp_becomes_closest_in_joint_space():
     assert picked == [(0, 0), (0, 0), (1, 1), (1, 1)]
 
 
+@pytest.mark.parametrize("mode", ["pregrasp", "both"])
+def test_pick_takes_the_cheapest_grasp_whose_pre_grasp_is_free(mode):
+    """Five top grasps 3 cm apart. Joint-space balls block every pre-grasp IK solution
+    of the cheapest grasp; PICKGRASP takes the cheapest of the others (the last in the
+    set's order), whichever cost it counts."""
+    grasps = grasp_set(UR5, [top_grasp((0.0, dy, 0.0)) for dy in (0.0, 0.03, 0.06, -0.06, -0.03)])
+    pre_cost, both_cost = _pick_costs(grasps, UR5.home)
+    cost = pre_cost if mode == "pregrasp" else both_cost
+    cheapest = int(np.argmin(cost))
+    obj = Pose(CUBE_AT).matrix()
+    (sols,) = solve_ik(UR5, (obj @ grasps.pregrasps[cheapest])[None], seeds=UR5.home[None])
+    sols = nearest_equivalent(UR5, sols, UR5.home)
+    scene = FakeChecker(UR5, balls=tuple((q, 1e-3) for q in sols))
+    others = [g for g in range(len(grasps)) if g != cheapest]
+    expected = others[int(np.argmin(cost[others]))]
+    assert expected != others[0]  # the order of the set does not decide
+    ctrl = _fake_controller(grasps, scene, config=ControllerConfig(pick_cost=mode))
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+    assert ctrl.current == expected
+    unblocked = _fake_controller(grasps, config=ControllerConfig(pick_cost=mode))
+    unblocked.observe(0.0, Pose(CUBE_AT))
+    unblocked.cycle(_at_home(0.0))
+    assert unblocked.current == cheapest
+
+
 @pytest.fixture
 def ik_calls(monkeypatch):
     """Every ``solve_ik`` call of the controller, as its keyword arguments."""

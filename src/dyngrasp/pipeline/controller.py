@@ -523,29 +523,55 @@ class DynamicGraspController:
         free_pre = (
             self.scene.free_when_asked(np.concatenate([c[1] for c in cands])) if cands else []
         )
+        jump = self.cfg.max_waypoint_jump_rad * 4
+
+        def grasp_ik(grs: np.ndarray, q_pre: np.ndarray) -> np.ndarray | None:
+            """The grasp IK nearest the pre-grasp IK, None when the joints jump."""
+            q_g = nearest_solution(self.robot, grs, q_pre)
+            return None if joint_distance(q_g, q_pre) > jump else q_g
+
+        def grasp_free(q_g: np.ndarray) -> bool:
+            return bool(
+                self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]
+                and self.scene.free(q_g, ignore_target=True)[0]
+            )
+
         best = None
-        start = 0
-        for k, pre, dist, grs in cands:
-            first, start = start, start + len(pre)
-            for i, (q_pre, d_pre) in enumerate(zip(pre, dist, strict=True)):
-                cost = float(d_pre)
-                if best is not None and cost >= best[0]:
+        if cands and not both:
+            # the cost is the pre-grasp distance alone: the first candidate that passes, in
+            # ascending cost (ties in the grasps' order), is the cheapest
+            pre = np.concatenate([c[1] for c in cands])
+            dist = np.concatenate([c[2] for c in cands])
+            owner = np.concatenate([np.full(len(c[1]), j) for j, c in enumerate(cands)])
+            for f in np.argsort(dist, kind="stable"):
+                if not free_pre[f]:
+                    continue
+                k, grs = cands[owner[f]][0], cands[owner[f]][3]
+                q_g = grasp_ik(grs, pre[f])
+                if q_g is not None and grasp_free(q_g):
+                    best = (float(dist[f]), int(idx[k]), pre[f], q_g)
                     break
-                if not free_pre[first + i]:
-                    continue
-                q_g = nearest_solution(self.robot, grs, q_pre)
-                if joint_distance(q_g, q_pre) > self.cfg.max_waypoint_jump_rad * 4:
-                    continue
-                if both:
+        elif both:
+            # grasp by grasp, the first pre-grasp solution (nearest first) that passes and
+            # costs less, by both distances, than the best so far
+            start = 0
+            for k, pre, dist, grs in cands:
+                first, start = start, start + len(pre)
+                for i, (q_pre, d_pre) in enumerate(zip(pre, dist, strict=True)):
+                    cost = float(d_pre)
+                    if best is not None and cost >= best[0]:
+                        break
+                    if not free_pre[first + i]:
+                        continue
+                    q_g = grasp_ik(grs, q_pre)
+                    if q_g is None:
+                        continue
                     cost += float(joint_distance(q_g, q_now))
                     if best is not None and cost >= best[0]:
                         continue
-                if (
-                    self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]
-                    and self.scene.free(q_g, ignore_target=True)[0]
-                ):
-                    best = (cost, int(idx[k]), q_pre, q_g)
-                    break
+                    if grasp_free(q_g):
+                        best = (cost, int(idx[k]), q_pre, q_g)
+                        break
         self._lap("pick", t_pick)
         return None if best is None else best[1:]
 
