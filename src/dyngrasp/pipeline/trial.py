@@ -295,7 +295,9 @@ def _drive(
     log: TrialLog | None = None,
     observers: Sequence[TrialObserver] = (),
 ):
-    """The simulation loop; returns (success, failure_reason). Adds the wall time of the
+    """The simulation loop; returns (success, failure_reason). The controller cycles once
+    its last cycle's charged time has passed and, under ``cycle_on="observation"``, a pose
+    frame newer than the one that cycle saw has arrived. Adds the wall time of the
     sensor, controller, command and judge parts to ``parts`` (s). ``deadline``: the
     ``time.perf_counter()`` value at which the trial stops as ``wall_limit``. ``log``
     receives what :class:`TrialLog` says (checked every :data:`MONITOR_EVERY_STEPS`
