@@ -29,7 +29,10 @@ class FakeChecker(CollisionChecker):
       approach axis, is within ``target_radius`` (m, less the margin) of the target's
       position (not with ``ignore_target``: the fingers are meant to touch it).
 
-    Everything else is free. ``targets`` and ``pads`` record every placement.
+    Everything else is free. The target's own shape (:meth:`clear_of_target_shape`) is
+    the ball of ``shape_radius`` (m) about its position, tested with the palm point as
+    above (None: the target as checked above). ``targets`` and ``pads`` record every
+    placement.
     """
 
     def __init__(
@@ -39,8 +42,10 @@ class FakeChecker(CollisionChecker):
         floor_z: float | None = None,
         target_radius: float | None = None,
         palm_m: float = 0.05,
+        shape_radius: float | None = None,
     ) -> None:
         self.robot = robot
+        self.shape_radius = shape_radius
         self.balls = [(np.asarray(c, float), float(r)) for c, r in balls]
         self.floor_z = floor_z
         self.target_radius = target_radius
@@ -56,6 +61,17 @@ class FakeChecker(CollisionChecker):
     def set_pad(self, position: np.ndarray | None) -> None:
         self.pads.append(None if position is None else np.array(position, float))
 
+    def _palm_gap(self, q: np.ndarray) -> float:
+        """Distance (m) from the palm point at ``q`` to the target's position."""
+        tcp = fk(self.robot, q)
+        palm = tcp[:3, 3] - self.palm_m * tcp[:3, 2]
+        return float(np.linalg.norm(palm - np.asarray(self.target.position)))
+
+    def clear_of_target_shape(self, q: np.ndarray, margin_m: float) -> bool:
+        if self.shape_radius is None:
+            return super().clear_of_target_shape(q, margin_m)
+        return self.target is None or self._palm_gap(q) >= self.shape_radius - margin_m
+
     def _exact_free(self, q: np.ndarray, ignore_target: bool) -> bool:
         q = np.asarray(q, float)
         if any(np.linalg.norm(q - c) < r for c, r in self.balls):
@@ -66,9 +82,7 @@ class FakeChecker(CollisionChecker):
         if self.floor_z is not None and tcp[2, 3] < self.floor_z - self.margin:
             return False
         if self.target_radius is not None and self.target is not None and not ignore_target:
-            palm = tcp[:3, 3] - self.palm_m * tcp[:3, 2]
-            gap = np.linalg.norm(palm - np.asarray(self.target.position))
-            if gap < self.target_radius - self.margin:
+            if self._palm_gap(q) < self.target_radius - self.margin:
                 return False
         return True
 

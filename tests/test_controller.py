@@ -173,6 +173,73 @@ def test_the_grasp_may_touch_the_target_within_the_grasp_margin(penetration_m, s
 
 
 @pytest.mark.parametrize(
+    ("check", "shape_depth_m", "status"),
+    [
+        ("shape", 0.002, Status.TRACKING),
+        ("shape", 0.005, Status.NO_REACHABLE_GRASP),
+        ("stand-in", 0.002, Status.NO_REACHABLE_GRASP),
+        ("none", 0.005, Status.TRACKING),
+    ],
+)
+def test_the_grasp_is_checked_as_grasp_check_says(check, shape_depth_m, status):
+    """The open gripper at the grasp presses 5 mm into the target's stand-in and
+    ``shape_depth_m`` into its own shape (the margin is 3 mm): "shape" judges by the
+    shape, "stand-in" by the stand-in, "none" not at all."""
+    palm = 0.05
+    scene = FakeChecker(
+        UR5, target_radius=palm + 0.005, palm_m=palm, shape_radius=palm + shape_depth_m
+    )
+    config = ControllerConfig(grasp_check=check)
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), scene, config=config)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert ctrl.cycle(_at_home(0.0)).status is status
+
+
+def test_the_scene_checks_a_grasp_against_the_targets_mesh():
+    """The UR5's mustard grasps at a bottle standing in front of it: the scene's shape
+    check passes every grasp whose open hand clears the mesh (as the grasp sampler
+    checked it) and whose arm is free otherwise, where the stand-in check refuses most of
+    them; every such hand 4 cm deeper into the bottle is refused. The shape's body leaves the
+    scene's other checks unchanged."""
+    from dyngrasp.grasps import FloatingGripper
+    from dyngrasp.objects.models import object_model
+    from dyngrasp.planning.scene import PlanningScene
+
+    mesh = object_model("mustard_bottle", "mesh")
+    grasps = load_grasp_database("ur5", "mustard_bottle").grasps
+    hand = FloatingGripper(UR5, "mustard_bottle", mesh)
+    try:
+        hand_clear = hand.hand_clear(grasps, -0.003)
+    finally:
+        hand.close()
+    scene = PlanningScene(UR5)
+    try:
+        pose = Pose((0.0, -0.5, 0.01 - mesh.bottom_z))
+        scene.set_target("mustard_bottle", pose)
+        deeper = make_transform(np.eye(3), np.array([0.0, 0.0, 0.04]))
+        ik = solve_ik(
+            UR5, pose.matrix() @ np.concatenate([grasps, grasps @ deeper]), UR5.home[None]
+        )
+        n = len(grasps)
+        solved = [k for k in range(n) if len(ik[k]) and len(ik[n + k])]
+        q = np.array([ik[k][0] for k in solved])
+        q_deep = np.array([ik[n + k][0] for k in solved])
+        before = scene.free(q)
+        shape = np.array([scene.clear_of_target_shape(x, 0.003) for x in q])
+        stand_in = scene.free(q, margin_m=0.003)
+        others = scene.free(q, ignore_target=True)
+        deep = np.array([scene.clear_of_target_shape(x, 0.003) for x in q_deep])
+        np.testing.assert_array_equal(scene.free(q), before)
+    finally:
+        scene.close()
+    assert len(solved) >= 50
+    usable = hand_clear[solved] & others
+    assert usable.sum() >= 30 and shape[usable].all()
+    assert (usable & ~stand_in).sum() >= 20
+    assert not deep[usable].any()
+
+
+@pytest.mark.parametrize(
     ("floor_above_grasp_m", "status"),
     [(-0.001, Status.TRACKING), (0.002, Status.NO_REACHABLE_GRASP)],
 )

@@ -72,11 +72,14 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "pick_cost",
         "final_approach",
         "execution",
+        "grasp_check",
     }
     for o in controller:
         assert o.default == getattr(cfg, o.name)
     opts = TrialOptions(**trial_values(preset("paper")))
-    assert opts.controller() == {k: PROTOCOLS["paper"][k] for k in opts.controller()}
+    assert opts.controller() == {
+        k: PROTOCOLS["paper"].get(k, getattr(cfg, k)) for k in opts.controller()
+    }
 
 
 # ---------------------------------------------------------------------- arm limits

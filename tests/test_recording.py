@@ -75,9 +75,10 @@ def test_a_recording_holds_the_scene_the_frames_and_every_cycle(recorded):
             assert np.isfinite(rec["ranked_scores"][rows]).any(axis=1).all()
             assert np.isfinite(rec["cycle_predicted"][c]).all()
             assert np.isfinite(rec["cycle_pregrasp"][c]).all()
-        # a new trajectory's TCP path is the FK of its joints
+        # a cycle that commands a motion records its trajectory, whose TCP path is the FK
+        # of its joints
         traj = rec.trajectory(c)
-        assert traj.stop > traj.start
+        assert (traj.stop > traj.start) == (status in ("tracking", "approaching")), status
         q = rec["traj_q"][traj].astype(float)
         np.testing.assert_allclose(fk(robot, q)[:, :3, 3], rec["traj_tcp"][traj], atol=1e-5)
     assert result["success"] == (h["result"]["failure_reason"] is None)

@@ -34,6 +34,7 @@ from dyngrasp.pipeline.config import (
     CANGRASP_MODES,
     EXECUTIONS,
     FINAL_APPROACHES,
+    GRASP_CHECKS,
     PICK_COSTS,
     RANK_CHARGES,
     ControllerConfig,
@@ -329,6 +330,16 @@ OPTIONS: tuple[Option, ...] = (
         "PICKGRASP's joint-space cost from the arm: to the pre-grasp IK, or to the "
         "pre-grasp plus to the grasp IK (the original)",
         choices=PICK_COSTS,
+        controller=True,
+    ),
+    Option(
+        "grasp_check",
+        str,
+        ControllerConfig.grasp_check,
+        "what PICKGRASP checks the open hand at a grasp against: the target's own shape, "
+        "its planning stand-in (boxes and cylinders containing it), or nothing (the "
+        "original)",
+        choices=GRASP_CHECKS,
         controller=True,
     ),
     Option(

@@ -16,6 +16,8 @@ PICK_COSTS = ("pregrasp", "both")
 FINAL_APPROACHES = ("follow", "joint-linear")
 #: How planned motions are executed (:attr:`ControllerConfig.execution`).
 EXECUTIONS = ("timed", "waypoints")
+#: What PICKGRASP checks the open hand at the grasp against (:attr:`ControllerConfig.grasp_check`).
+GRASP_CHECKS = ("shape", "stand-in", "none")
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,13 @@ class ControllerConfig:
     max_waypoint_jump_rad: float = 0.5
     #: Penetration (m) tolerated between the open gripper and the target at the grasp.
     grasp_margin_m: float = 0.003
+    #: What the open hand at a grasp is checked against: "shape", within
+    #: ``grasp_margin_m`` of the target's own shape (the model its grasps were sampled
+    #: against) and free of everything else, the target ignored; "stand-in", the same
+    #: with the target as the planning scene models it (boxes and cylinders containing
+    #: it, which refuse grasps whose palm reaches between the two); "none", not checked
+    #: (the original solved the grasp IK without collision checking).
+    grasp_check: str = "shape"
     #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
     seeding: bool = True
     #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
@@ -111,6 +120,7 @@ _CHOICES = {
     "pick_cost": PICK_COSTS,
     "final_approach": FINAL_APPROACHES,
     "execution": EXECUTIONS,
+    "grasp_check": GRASP_CHECKS,
 }
 
 

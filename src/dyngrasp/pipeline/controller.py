@@ -469,9 +469,10 @@ class DynamicGraspController:
         The cost is the joint distance from the arm to the pre-grasp IK (``pick_cost``
         "pregrasp"), plus the distance from the arm to the grasp IK ("both"). A grasp
         counts only where its pre-grasp IK is collision-free, its grasp IK follows from
-        the pre-grasp without a large joint jump, and the open gripper at the grasp is
-        free as the final approach checks it (the target ignored) and within
-        ``grasp_margin_m`` of the target."""
+        the pre-grasp without a large joint jump, and the open gripper at the grasp
+        passes ``grasp_check``: free as the final approach checks it (the target ignored)
+        and within ``grasp_margin_m`` of the target's shape ("shape") or stand-in
+        ("stand-in"), or unchecked ("none")."""
         if len(idx) == 0:
             return None
         q_now, t_now, n = arm.q, arm.t, len(idx)
@@ -531,10 +532,14 @@ class DynamicGraspController:
             return None if joint_distance(q_g, q_pre) > jump else q_g
 
         def grasp_free(q_g: np.ndarray) -> bool:
-            return bool(
-                self.scene.free(q_g, margin_m=self.cfg.grasp_margin_m)[0]
-                and self.scene.free(q_g, ignore_target=True)[0]
-            )
+            check, margin = self.cfg.grasp_check, self.cfg.grasp_margin_m
+            if check == "none":
+                return True
+            if check == "shape":
+                at_target = self.scene.clear_of_target_shape(q_g, margin)
+            else:
+                at_target = bool(self.scene.free(q_g, margin_m=margin)[0])
+            return at_target and bool(self.scene.free(q_g, ignore_target=True)[0])
 
         best = None
         if cands and not both:

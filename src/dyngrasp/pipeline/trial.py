@@ -143,7 +143,7 @@ def run_trial(
         solver_iterations=opts.solver_iterations,
         visuals=bool(gui or opts.video or observers),
     )
-    scene = scene_for_task(task, robot, opts.slab_width_m)
+    scene = scene_for_task(task, robot, opts.slab_width_m, target_shape=opts.object_kind)
     recorder = None
     try:
         if opts.video:

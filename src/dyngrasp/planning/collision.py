@@ -95,6 +95,14 @@ class CollisionChecker(ABC):
         as a sphere filter, overrides it)."""
         return np.zeros(len(q), np.int8)
 
+    def clear_of_target_shape(self, q: np.ndarray, margin_m: float) -> bool:
+        """Does configuration ``q`` (dof,) penetrate the placed target's own shape, the
+        geometry its grasps were sampled against, by at most ``margin_m`` (m)? Only the
+        target counts. Here the target is checked as the checker models it, everything
+        else included (a checker whose planning model of the target is coarser than its
+        shape overrides it)."""
+        return bool(self.free(q, margin_m=margin_m)[0])
+
     def free_moving(
         self,
         q: np.ndarray,

@@ -57,6 +57,8 @@ from dyngrasp.robots.kinematics import chain, link_frames
 #: Clearance (m) the robot keeps from obstacles and the slab: the arm tracks its
 #: trajectory within a few millimetres, and a graze of a fixed obstacle fails a trial.
 STATIC_CLEARANCE_M = 0.005
+#: Where a body out of the scene waits (m, world).
+_AWAY = (0.0, 0.0, -10.0)
 #: World groups of the sphere filter.
 _PAD, _TARGET, _STATIC, _ROBOT_BASE = 0, 1, 2, 10
 
@@ -78,8 +80,11 @@ def _settle_heap() -> None:
 
 
 class PlanningScene(CollisionChecker):
-    """Collision checker for one robot. ``margin_m`` (m) is the penetration tolerated;
-    ``spheres=False`` checks every configuration exactly (no sphere filter)."""
+    """Collision checker for one robot. ``object_kind`` is the model the target and the
+    obstacles are planned against; ``target_shape`` the model kind of the target's own
+    shape (:meth:`clear_of_target_shape`: the world's model, which its grasps were sampled
+    against). ``margin_m`` (m) is the penetration tolerated; ``spheres=False`` checks every
+    configuration exactly (no sphere filter)."""
 
     def __init__(
         self,
@@ -87,9 +92,13 @@ class PlanningScene(CollisionChecker):
         object_kind: str = "primitive",
         margin_m: float = 0.0,
         spheres: bool = True,
+        target_shape: str = "mesh",
     ):
         self.robot = robot
         self.object_kind = object_kind
+        self.target_shape = target_shape
+        self._shape: int | None = None
+        self._shape_of: tuple[str, str] | None = None
         self.margin = margin_m
         self.client = connect_direct()
         c = self.client
@@ -108,7 +117,7 @@ class PlanningScene(CollisionChecker):
         self.floor = p.createMultiBody(0, floor, physicsClientId=c)
         half = [s / 2 for s in PAD_SIZE_M]
         pad = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
-        self.pad = p.createMultiBody(0, pad, basePosition=[0, 0, -10], physicsClientId=c)
+        self.pad = p.createMultiBody(0, pad, basePosition=list(_AWAY), physicsClientId=c)
         self.target: int | None = None
         self._target_name: str | None = None
         self.checks = 0
@@ -229,10 +238,10 @@ class PlanningScene(CollisionChecker):
         if self.target is None or self._target_name != name:
             if self.target is not None:
                 p.removeBody(self.target, physicsClientId=self.client)
-            self.target = self._load(name, pose or Pose((0, 0, -10)))
+            self.target = self._load(name, pose or Pose(_AWAY))
             self._target_name = name
         if pose is None:
-            pose = Pose((0.0, 0.0, -10.0))
+            pose = Pose(_AWAY)
         self._place_target_body(pose)
         boxes, cyls = self._primitive_rows(
             name, np.array([pose.position], float), np.array([pose.quat], float), 0.0
@@ -243,6 +252,40 @@ class PlanningScene(CollisionChecker):
         p.resetBasePositionAndOrientation(
             self.target, list(pose.position), list(pose.quat), physicsClientId=self.client
         )
+
+    def clear_of_target_shape(self, q: np.ndarray, margin_m: float) -> bool:
+        """Does configuration ``q`` (dof,) penetrate the target's own shape (its model of
+        kind :attr:`target_shape`, at the target's present pose) by at most ``margin_m``
+        (m)? Only the target counts: one closest-points query between the arm and that
+        model, which waits away from the scene between queries. True with no target."""
+        if self.target is None:
+            return True
+        c = self.client
+        key = (self._target_name, self.target_shape)
+        if self._shape_of != key:
+            self._remove_shape()
+            m = object_model(self._target_name, self.target_shape)
+            with quiet_stdout():
+                self._shape = p.loadURDF(
+                    str(m.urdf_path), list(_AWAY), useFixedBase=True, physicsClientId=c
+                )
+            self._shape_of = key
+        pos, quat = p.getBasePositionAndOrientation(self.target, physicsClientId=c)
+        p.resetBasePositionAndOrientation(self._shape, pos, quat, physicsClientId=c)
+        try:
+            self._set_q(np.asarray(q, float))
+            near = p.getClosestPoints(self.arm, self._shape, -float(margin_m), physicsClientId=c)
+        finally:
+            p.resetBasePositionAndOrientation(
+                self._shape, list(_AWAY), [0, 0, 0, 1], physicsClientId=c
+            )
+        self.checks += 1
+        return len(near) == 0
+
+    def _remove_shape(self) -> None:
+        if self._shape is not None:
+            p.removeBody(self._shape, physicsClientId=self.client)
+        self._shape, self._shape_of = None, None
 
     def _primitive_rows(self, name: str, position: np.ndarray, quat: np.ndarray, grow: float):
         """The object's primitive parts (a mesh object: its bounding box) at each of N
@@ -327,7 +370,7 @@ class PlanningScene(CollisionChecker):
 
     def set_pad(self, position: np.ndarray | None) -> None:
         """Place the pad centre at ``position`` (m); None removes it."""
-        pos = [0.0, 0.0, -10.0] if position is None else list(map(float, position))
+        pos = list(_AWAY) if position is None else list(map(float, position))
         self._place_pad_body(pos)
         self._world.move_box(_PAD, np.array(pos))
 
@@ -500,6 +543,7 @@ class PlanningScene(CollisionChecker):
         if self.target is not None:
             p.removeBody(self.target, physicsClientId=self.client)
         self.target, self._target_name = None, None
+        self._remove_shape()
         self._world.remove(_TARGET)
         self.set_pad(None)
         self.checks = 0
@@ -541,14 +585,19 @@ def _scene_key(robot: RobotSpec) -> tuple:
     return (*parts, stat.st_size, stat.st_mtime_ns)
 
 
-def scene_for_task(task, robot: RobotSpec, slab_width_m: float | None = None) -> PlanningScene:
+def scene_for_task(
+    task, robot: RobotSpec, slab_width_m: float | None = None, target_shape: str = "mesh"
+) -> PlanningScene:
     """The planning scene of a task (a :class:`dyngrasp.motions.Task`): its obstacles
     standing on the floor and its slab (``slab_width_m`` across, m; None: the default of
-    :func:`~dyngrasp.motions.slab_pose`); the target and pad are placed per query. A
-    scene given back with :func:`release_scene` is reused (cleared) rather than built."""
+    :func:`~dyngrasp.motions.slab_pose`), planned against as their stand-ins; the target
+    and pad are placed per query, the target's own shape of model kind ``target_shape``
+    (the world's). A scene given back with :func:`release_scene` is reused (cleared)
+    rather than built."""
     from dyngrasp.motions import slab_pose
 
     scene = _CLEARED.pop(_scene_key(robot), None) or PlanningScene(robot, object_kind="primitive")
+    scene.target_shape = target_shape
     for o in task.obstacles:
         m = object_model(o.object, "primitive")
         pose = list(o.pose)
