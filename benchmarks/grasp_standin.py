@@ -4,13 +4,15 @@ open hand at the grasp penetrates the object deeper than the controller's grasp 
 object's two collision models.
 
 * ``mesh``: the YCB mesh's convex decomposition, which the grasp sampler and the
-  floating-gripper evaluation check the open hand against;
+  floating-gripper evaluation check the open hand against, and PICKGRASP too under
+  ``--grasp-check shape`` (the default);
 * ``primitive``: the procedural stand-in of boxes and cylinders containing the mesh, which
-  the planning scene checks the target as, so PICKGRASP refuses a grasp whose hand
-  penetrates it deeper than the margin.
+  the planning scene plans against, and which PICKGRASP checks the hand against under
+  ``--grasp-check stand-in`` (the check up to 0.12.7).
 
 Per robot and object: the share of the database's grasps over the margin against each
-model. A grasp over the margin against the stand-in is never chosen in a trial.
+model. Under ``--grasp-check stand-in`` a grasp over the margin against the stand-in is
+never chosen in a trial.
 
 Usage: python benchmarks/grasp_standin.py [--robot ur5,mico,panda] [--object all] [--json]
 """
