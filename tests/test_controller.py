@@ -239,6 +239,34 @@ def test_the_scene_checks_a_grasp_against_the_targets_mesh():
     assert not deep[usable].any()
 
 
+def test_a_tasks_scene_loads_the_targets_shape_before_the_first_cycle(monkeypatch):
+    """The scene of a task has its target's mesh loaded when it is built, so the first
+    PICKGRASP loads nothing; the shape's verdict is the same after the scene is cleared
+    and given to the next trial."""
+    import dyngrasp.planning.scene as scene_module
+    from dyngrasp.objects.models import object_model
+
+    task = sample_tasks("ur5", "linear", ["power_drill"], 1, 0)[0]
+    scene = scene_for_task(task, UR5)
+    q = UR5.home
+    loads = []
+    real = scene_module.p.loadURDF
+    monkeypatch.setattr(
+        scene_module.p, "loadURDF", lambda *a, **k: loads.append(a[0]) or real(*a, **k)
+    )
+    verdicts = []
+    for _ in range(2):
+        scene.set_target("power_drill", Pose((0.45, 0.0, 0.3)))
+        verdicts.append(scene.clear_of_target_shape(q, 0.003))
+        scene_module.release_scene(scene)
+        scene = scene_for_task(task, UR5)
+    scene_module.release_scene(scene)
+    mesh = str(object_model("power_drill", "mesh").urdf_path)
+    stand_in = str(object_model("power_drill", "primitive").urdf_path)
+    assert loads == [stand_in, stand_in]  # the target's stand-in, placed in each trial
+    assert mesh not in loads and verdicts[0] == verdicts[1]
+
+
 @pytest.mark.parametrize(
     ("floor_above_grasp_m", "status"),
     [(-0.001, Status.TRACKING), (0.002, Status.NO_REACHABLE_GRASP)],

@@ -261,15 +261,7 @@ class PlanningScene(CollisionChecker):
         if self.target is None:
             return True
         c = self.client
-        key = (self._target_name, self.target_shape)
-        if self._shape_of != key:
-            self._remove_shape()
-            m = object_model(self._target_name, self.target_shape)
-            with quiet_stdout():
-                self._shape = p.loadURDF(
-                    str(m.urdf_path), list(_AWAY), useFixedBase=True, physicsClientId=c
-                )
-            self._shape_of = key
+        self.load_target_shape(self._target_name)
         pos, quat = p.getBasePositionAndOrientation(self.target, physicsClientId=c)
         p.resetBasePositionAndOrientation(self._shape, pos, quat, physicsClientId=c)
         try:
@@ -282,10 +274,21 @@ class PlanningScene(CollisionChecker):
         self.checks += 1
         return len(near) == 0
 
-    def _remove_shape(self) -> None:
+    def load_target_shape(self, name: str) -> None:
+        """Load the own shape of target ``name`` (model kind :attr:`target_shape`) away
+        from the scene, unless it is loaded: done before a trial's first cycle, since a
+        mesh of convex hulls takes tens of ms to load. It stays across :meth:`clear`."""
+        key = (name, self.target_shape)
+        if self._shape_of == key:
+            return
         if self._shape is not None:
             p.removeBody(self._shape, physicsClientId=self.client)
-        self._shape, self._shape_of = None, None
+        m = object_model(name, self.target_shape)
+        with quiet_stdout():
+            self._shape = p.loadURDF(
+                str(m.urdf_path), list(_AWAY), useFixedBase=True, physicsClientId=self.client
+            )
+        self._shape_of = key
 
     def _primitive_rows(self, name: str, position: np.ndarray, quat: np.ndarray, grow: float):
         """The object's primitive parts (a mesh object: its bounding box) at each of N
@@ -534,7 +537,7 @@ class PlanningScene(CollisionChecker):
 
     def clear(self) -> None:
         """Back to the scene as built: no obstacle, slab or target, the pad away, no
-        check counted."""
+        check counted (the target's shape stays loaded, away from the scene)."""
         for body in self.statics:
             p.removeBody(body, physicsClientId=self.client)
             self._grown.discard(body)
@@ -543,7 +546,6 @@ class PlanningScene(CollisionChecker):
         if self.target is not None:
             p.removeBody(self.target, physicsClientId=self.client)
         self.target, self._target_name = None, None
-        self._remove_shape()
         self._world.remove(_TARGET)
         self.set_pad(None)
         self.checks = 0
@@ -598,6 +600,7 @@ def scene_for_task(
 
     scene = _CLEARED.pop(_scene_key(robot), None) or PlanningScene(robot, object_kind="primitive")
     scene.target_shape = target_shape
+    scene.load_target_shape(task.object)
     for o in task.obstacles:
         m = object_model(o.object, "primitive")
         pose = list(o.pose)
