@@ -23,6 +23,11 @@ and only the configurations it cannot decide get the exact check. The answers ar
 exact check's (tests compare them on thousands of configurations); measured in cluttered
 scenes, the filter decides 94-97 % of the free configurations and 79-95 % of the
 colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
+
+The target is planned against as its stand-in (boxes and cylinders containing it). Its
+own shape, the model its grasps were sampled against, is loaded beside the scene for one
+question only: how deep the open hand at a grasp reaches into it
+(:meth:`PlanningScene.clear_of_target_shape`).
 """
 
 from __future__ import annotations
