@@ -25,10 +25,9 @@ scenes, the filter decides 94-97 % of the free configurations and 79-95 % of the
 colliding ones. Edges are checked at ``EDGE_STEP_RAD``.
 
 In a task's scene (:func:`scene_for_task`) the target is planned against as its stand-in
-(boxes and cylinders containing it). Its
-own shape, the model its grasps were sampled against, is loaded beside the scene for one
-question only: how deep the open hand at a grasp reaches into it
-(:meth:`PlanningScene.clear_of_target_shape`).
+(boxes and cylinders containing it). Its own shape, the model its grasps were sampled
+against, is loaded beside the scene for one question only: how deep the open hand at a
+grasp reaches into it (:meth:`PlanningScene.clear_of_target_shape`).
 """
 
 from __future__ import annotations
