@@ -8,7 +8,12 @@ from dyngrasp.bullet import pybullet as p
 from dyngrasp.motions import sample_tasks
 from dyngrasp.robots import get_robot
 from dyngrasp.sim import judge
-from dyngrasp.sim.ride import RIDE_FIRST_STEP, RIDE_MARGIN_M, RIDE_SETTLE_STEPS
+from dyngrasp.sim.ride import (
+    RIDE_CLEARANCE_M,
+    RIDE_FIRST_STEP,
+    RIDE_MARGIN_M,
+    RIDE_SETTLE_STEPS,
+)
 from dyngrasp.sim.world import World
 
 
@@ -37,22 +42,36 @@ def test_riding_target_follows_the_same_path_as_by_friction(ur5, scenario):
     np.testing.assert_allclose(path["kinematic"], path["contact"], atol=1e-3)
 
 
+def _box_beside(w: World, gap_m: float, half: float = 0.01) -> int:
+    """A small static box ``gap_m`` beyond the target's bounding box along x, level with
+    the target's middle (the target's shape is at least that far from it)."""
+    c = w.client
+    lo, hi = p.getAABB(w.target, -1, physicsClientId=c)
+    centre = [hi[0] + gap_m + half, 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])]
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=c)
+    return p.createMultiBody(0.0, shape, basePosition=centre, physicsClientId=c)
+
+
+def test_a_body_beyond_the_clearance_leaves_the_target_riding(ur5):
+    """Inside the broad phase's margin but farther than the clearance from the target's
+    shape: the ride goes on."""
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    with World(task, ur5, object_kind="primitive", target_ride="kinematic") as w:
+        w.step(120)
+        assert w.ride.riding
+        _box_beside(w, 0.5 * (RIDE_CLEARANCE_M + RIDE_MARGIN_M))
+        w.step(24)
+        assert w.ride.riding
+
+
 def test_a_body_near_the_target_ends_the_ride_and_friction_carries_it(ur5):
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
     with World(task, ur5, object_kind="primitive", target_ride="kinematic") as w:
         w.step(120)
         assert w.ride.riding
         c = w.client
-        lo, hi = p.getAABB(w.target, -1, physicsClientId=c)
-        # a small static box just inside the margin beside the target, above the pad
-        half = 0.01
-        x = hi[0] + 0.5 * RIDE_MARGIN_M + half
-        box = p.createMultiBody(
-            0.0,
-            p.createCollisionShape(p.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=c),
-            basePosition=[x, 0.5 * (lo[1] + hi[1]), hi[2] + 0.05],
-            physicsClientId=c,
-        )
+        # a small static box well inside the clearance beside the target
+        box = _box_beside(w, 0.3 * RIDE_CLEARANCE_M)
         w.step(1)
         assert not w.ride.riding
         # the contact with the pad is back: the target stays on the pad, not through it

@@ -433,7 +433,7 @@ OPTIONS: tuple[Option, ...] = (
         str,
         "kinematic",
         "how the target rides the pad: held by friction on every physics step, or carried "
-        "rigidly while no other body is within 5 cm of it (its pad contact out of the "
+        "rigidly while no other body is within 2.5 cm of it (its pad contact out of the "
         "solver: faster, outcomes within noise in paired trials; docs/results/target_ride, "
         "docs/results/speed_0.10)",
         choices=TARGET_RIDES,

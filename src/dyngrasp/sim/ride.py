@@ -5,8 +5,9 @@ physics step (about half of a step's cost, ``benchmarks/physics_step.py``), thou
 happens there: friction keeps it still on the pad. While no other body is near, the ride takes it
 out of the solver: its contact with the pad is filtered out, and after each step it is
 put back at its settled pose in the pad's frame, with the pad's velocity. As soon as any
-body but the pad and the floor comes within :data:`RIDE_MARGIN_M` of the target's
-bounding box, the contact is restored and PyBullet's physics carries it again; once
+body but the pad and the floor comes within :data:`RIDE_CLEARANCE_M` of the target (the
+shapes' closest distance, looked up for the bodies within :data:`RIDE_MARGIN_M` of its
+bounding box), the contact is restored and PyBullet's physics carries it again; once
 nothing is near and the target is again at rest on the pad for :data:`RIDE_SETTLE_STEPS`
 steps, the ride takes it back from its new pose.
 
@@ -19,8 +20,13 @@ import math
 
 from dyngrasp.bullet import pybullet as p
 
-#: Another body this close (m) to the target's bounding box ends the ride. The fastest
-#: arm link moves under 3 m/s, 12.5 mm per 1/240 s step: four steps of warning.
+#: Another body's shape this close (m) to the target's ends the ride. The fastest arm link
+#: moves under 3 m/s, 12.5 mm per 1/240 s step: two steps of warning. A hand tracking
+#: its pre-grasp is often 2.5-5 cm from the target, and the target rides meanwhile.
+RIDE_CLEARANCE_M = 0.025
+#: The bodies whose bounding boxes come this close (m) to the target's bounding box are
+#: those whose shapes' distance to it is looked up (a cheap broad phase before the exact
+#: distance).
 RIDE_MARGIN_M = 0.05
 #: Physics steps of calm (the target at rest on the pad, nothing near) before a ride.
 RIDE_SETTLE_STEPS = 24
@@ -53,11 +59,15 @@ class KinematicRide:
         return self.offset is not None
 
     def _near(self) -> bool:
-        """Is any body but the target, the pad and the floor within the margin?"""
+        """Is any body but the target, the pad and the floor within the clearance?"""
         c, m = self.client, RIDE_MARGIN_M
         lo, hi = p.getAABB(self.target, -1, physicsClientId=c)
         found = p.getOverlappingObjects([v - m for v in lo], [v + m for v in hi], physicsClientId=c)
-        return any(body not in self._ignored for body, _ in found or ())
+        return any(
+            body not in self._ignored
+            and p.getClosestPoints(self.target, body, RIDE_CLEARANCE_M, -1, link, physicsClientId=c)
+            for body, link in found or ()
+        )
 
     def _at_rest_on_pad(self) -> bool:
         """Is the target touching the pad and still relative to it?"""
