@@ -41,6 +41,7 @@ from dyngrasp.pipeline.controller import (
 )
 from dyngrasp.pipeline.methods import get_method
 from dyngrasp.pipeline.rankers import FILTER_SIZE
+from dyngrasp.planning.planner import PlanResult
 from dyngrasp.planning.scene import scene_for_task
 from dyngrasp.prediction import make_predictor
 from dyngrasp.robots import fk, get_robot, nearest_equivalent, solve_ik
@@ -295,6 +296,26 @@ def test_plan_failed_when_the_arm_starts_in_collision():
     assert ctrl.previous_path is None and ctrl.stats.num_replans == 0
     np.testing.assert_allclose(ctrl.trajectory.goal, UR5.home)  # still holding
     assert ctrl.stats.statuses == {"plan_failed": 1}
+
+
+def test_a_plan_out_of_budget_says_plan_unfinished_and_the_arm_goes_on():
+    """The planner's budget runs out: the cycle commands nothing new (the previous
+    trajectory goes on) and says why."""
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]))
+    seen = {}
+
+    def out_of_budget(start, goal, seed_path=None):
+        seen["budget"] = ctrl.planner.max_checks
+        return PlanResult(None, "none", 7, ctrl.planner.max_checks, 0.01, capped=True)
+
+    ctrl.planner.plan = out_of_budget
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert seen["budget"] == ControllerConfig().plan_checks > 0
+    assert cmd.status is Status.PLAN_UNFINISHED and cmd.status.found_grasp
+    assert cmd.trajectory is None and ctrl.stats.num_replans == 0
+    np.testing.assert_allclose(ctrl.trajectory.goal, UR5.home)  # still holding
+    assert ctrl.stats.statuses == {"plan_unfinished": 1}
 
 
 @pytest.mark.parametrize(("hold_check_s", "status"), [(0.0, Status.TRACKING), (2.0, None)])

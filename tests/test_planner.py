@@ -83,6 +83,20 @@ def test_planning_is_deterministic_given_the_rng_seed(slab_problem):
     assert (a.iters, a.checks) == (b.iters, b.checks)
 
 
+def test_a_plan_stops_at_its_budget_of_checks_and_says_so(slab_problem):
+    scene, *_, goal, _ = slab_problem
+    free = SeededPlanner(scene, UR5, rng=7).plan(UR5.home, goal)
+    assert free.success and not free.capped
+    # a budget the search does not reach changes nothing, draw for draw
+    roomy = SeededPlanner(scene, UR5, rng=7, max_checks=free.checks + 1).plan(UR5.home, goal)
+    np.testing.assert_array_equal(roomy.path, free.path)
+    assert (roomy.iters, roomy.checks) == (free.iters, free.checks)
+    # one that binds: the search stops after the iteration reaching it, unsolved
+    tight = SeededPlanner(scene, UR5, rng=7, max_checks=5).plan(UR5.home, goal)
+    assert tight.path is None and tight.capped
+    assert tight.checks < free.checks and tight.iters <= 2
+
+
 def test_start_or_goal_in_collision_fails_fast(slab_problem):
     scene, *_, goal, _ = slab_problem
     bad = UR5.home.copy()
@@ -90,6 +104,7 @@ def test_start_or_goal_in_collision_fails_fast(slab_problem):
     assert not scene.free(bad)[0]
     res = SeededPlanner(scene, UR5, rng=0).plan(bad, goal)
     assert res.path is None and res.seeded_used == "none" and res.iters == 0
+    assert not res.capped
 
 
 def _moved_goal(slab_problem, dt):

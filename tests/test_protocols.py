@@ -73,6 +73,7 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "final_approach",
         "execution",
         "grasp_check",
+        "plan_checks",
     }
     for o in controller:
         assert o.default == getattr(cfg, o.name)

@@ -333,6 +333,18 @@ OPTIONS: tuple[Option, ...] = (
         controller=True,
     ),
     Option(
+        "plan_checks",
+        int,
+        ControllerConfig.plan_checks,
+        "the planner's budget per cycle: configurations one plan checks at most (a few us "
+        "each), where a cycle that runs out says plan_unfinished and the arm goes on with "
+        "its previous trajectory; 0: no cap",
+        low=0,
+        high=10**9,
+        bounds_from="a count of collision checks; 0 lifts the cap",
+        controller=True,
+    ),
+    Option(
         "grasp_check",
         str,
         ControllerConfig.grasp_check,

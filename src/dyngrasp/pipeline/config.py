@@ -52,9 +52,13 @@ class ControllerConfig:
     grasp_check: str = "shape"
     #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
     seeding: bool = True
-    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration cap
-    #: binds first, so results do not depend on the machine's speed.
+    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration and
+    #: check caps bind first, so results do not depend on the machine's speed.
     plan_time_s: float = 5.0
+    #: The planner's budget per cycle: configurations one plan checks at most, a
+    #: deterministic bound on its time (0: no cap). Where it runs out, the cycle's status is
+    #: ``plan_unfinished`` and the arm goes on with its previous trajectory.
+    plan_checks: int = 3000
     #: Prediction horizon of a tracking cycle: "steps", the paper's 2/1/0 s rule by the
     #: distance to the pre-grasp; or "intercept", the time the arm needs to get there.
     horizon: str = "steps"

@@ -107,8 +107,13 @@ class Status(StrEnum):
     TRACKING = "tracking"
     #: None of the ranked grasps has a collision-free IK at its pre-grasp and grasp.
     NO_REACHABLE_GRASP = "no_reachable_grasp"
-    #: A grasp was reachable but the planner found no path to its pre-grasp.
+    #: A grasp was reachable but the planner found no path to its pre-grasp: the arm where
+    #: it will be when the plan takes effect is not free, or a found path failed its
+    #: validation.
     PLAN_FAILED = "plan_failed"
+    #: A grasp was reachable but the planner's budget (``plan_checks``, or its iteration
+    #: cap) ran out before it found a path: the arm goes on with its previous trajectory.
+    PLAN_UNFINISHED = "plan_unfinished"
     #: A path was found, but its timed trajectory meets the moving target (or, with
     #: ``hold_check_s``, the arm resting at the pre-grasp would).
     PATH_BLOCKED = "path_blocked"
@@ -123,7 +128,12 @@ class Status(StrEnum):
     @property
     def found_grasp(self) -> bool:
         """Did this tracking cycle find a reachable grasp?"""
-        return self in (Status.TRACKING, Status.PLAN_FAILED, Status.PATH_BLOCKED)
+        return self in (
+            Status.TRACKING,
+            Status.PLAN_FAILED,
+            Status.PLAN_UNFINISHED,
+            Status.PATH_BLOCKED,
+        )
 
 
 @dataclass
@@ -266,7 +276,12 @@ class DynamicGraspController:
         self._next_batch = 1
         """The ranking's batch the next capped search goes on from (``more_grasps``)."""
         self.planner = SeededPlanner(
-            scene, robot, rng=self.rng, seeding=self.cfg.seeding, max_time_s=self.cfg.plan_time_s
+            scene,
+            robot,
+            rng=self.rng,
+            seeding=self.cfg.seeding,
+            max_time_s=self.cfg.plan_time_s,
+            max_checks=self.cfg.plan_checks,
         )
         # Compile (or load from numba's cache) the numerical IK now, before the first
         # observation, not inside a cycle; its own generator, so the trial's is untouched.
@@ -582,7 +597,7 @@ class DynamicGraspController:
 
     def _plan_to(self, arm: ArmState, goal: np.ndarray) -> tuple[Status, JointTrajectory | None]:
         """Motion to ``goal`` starting where the arm will be when the plan takes effect:
-        (TRACKING, the trajectory), or (PLAN_FAILED or PATH_BLOCKED, None).
+        (TRACKING, the trajectory), or (PLAN_FAILED, PLAN_UNFINISHED or PATH_BLOCKED, None).
 
         The seeded planner finds a collision-free path in the scene (the target at its
         predicted pose), seeded by the previous cycle's path unless seeding is off; the
@@ -596,7 +611,7 @@ class DynamicGraspController:
         result = self.planner.plan(q0, goal, seed)
         t_part = self._lap("plan", t_plan)
         traj = None
-        status = Status.PLAN_FAILED
+        status = Status.PLAN_UNFINISHED if result.capped else Status.PLAN_FAILED
         if result.path is not None:
             traj = self._timed(t_apply, result.path, v0)
             t_part = self._lap("retime", t_part)

@@ -7,7 +7,9 @@ conveyor motion. Each task gives two problems: from home to a pre-grasp of the t
 then from that pre-grasp to a pre-grasp of the target at another time. A goal is a
 collision-free IK solution of a pre-grasp of the object's geometric grasps (random grasp
 order, the solution nearest the start first). Only feasible problems count: start and
-goal collision-free. Start states are at rest.
+goal collision-free. Start states are at rest. Every plan has a trial's budget of
+configurations checked (``plan_checks``, :data:`PLAN_CHECKS`); ``capped`` counts the
+problems it stopped unsolved, which count as failures in ``success_rate``.
 
 Moving-goal cycles: sequences on ``slab`` and ``obstacles`` tasks; the target advances
 ``CYCLE_DT_S`` = 0.3 s along its path per cycle; each cycle re-solves the goal (the free
@@ -52,6 +54,7 @@ from dyngrasp.motions.task import Task
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import object_model
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
+from dyngrasp.pipeline.config import ControllerConfig
 from dyngrasp.planning.collision import EDGE_STEP_RAD
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
@@ -67,6 +70,9 @@ CHANGE_POINTS = 32
 #: Wall-clock cap (s) of each plan here: generous, so that the deterministic iteration cap
 #: decides success and a loaded machine only shows in the times.
 PLAN_TIME_CAP_S = 1.0
+#: Each plan's budget of configurations checked: a trial's (``plan_checks``), so that the
+#: times here are those of a trial's cycles; a plan that reaches it fails as ``capped``.
+PLAN_CHECKS = ControllerConfig.plan_checks
 
 
 # ---------------------------------------------------------------------------- scenes
@@ -299,7 +305,7 @@ def bench_planning(
     vel_ratio, acc_ratio = 0.0, 0.0
     ompl_runs: list[dict] = []
     toppra_ms: list[float] = []
-    feasible = attempted = solved = 0
+    feasible = attempted = solved = capped = 0
     tasks = _tasks(spec.name, max(1, problems // 2) + 8, seed)
     # (task index, target time, start, goal, our path or None, its motion time s or None)
     # of every feasible problem:
@@ -314,7 +320,9 @@ def bench_planning(
         motion = ConveyorMotion(task)
         pre = geometric_grasps(object_model(task.object, "primitive"), spec).pregrasps
         prng = np.random.default_rng(rng.integers(2**63))
-        planner = SeededPlanner(scene, spec, prng, max_time_s=PLAN_TIME_CAP_S)
+        planner = SeededPlanner(
+            scene, spec, prng, max_time_s=PLAN_TIME_CAP_S, max_checks=PLAN_CHECKS
+        )
         start = spec.home.copy()
         for _ in range(2):
             if feasible >= problems:
@@ -334,6 +342,7 @@ def bench_planning(
             by_scen[task.scenario].append(1e3 * res.time_s)
             ok_scen[task.scenario].append(res.success)
             used[res.seeded_used] += 1
+            capped += res.capped
             if not res.success:
                 solved_problems.append((k - 1, t_pose, start, goal, None, None))
                 plan_retime_ms.append(plan_ms[-1])
@@ -361,6 +370,8 @@ def bench_planning(
         "problems": feasible,
         "attempted": attempted,
         "success_rate": round(solved / max(1, feasible), 4),
+        "plan_checks": PLAN_CHECKS,
+        "capped": capped,
         "plan_ms_p50": _pct(plan_ms, 50),
         "plan_ms_p99": _pct(plan_ms, 99),
         "plan_cpu_ms_p50": _pct(plan_cpu_ms, 50),
@@ -475,7 +486,11 @@ def _cycles(spec: RobotSpec, sequences: int, seed: int) -> dict:
             st = stats[seeded]
             rng = np.random.default_rng([seed, n, 1])
             planner = SeededPlanner(
-                scene, spec, np.random.default_rng([seed, n, 2]), seeding=seeded
+                scene,
+                spec,
+                np.random.default_rng([seed, n, 2]),
+                seeding=seeded,
+                max_checks=PLAN_CHECKS,
             )
             q, v = spec.home.copy(), np.zeros(spec.dof)
             prev_path = prev_goal = traj = None

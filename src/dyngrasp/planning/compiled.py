@@ -507,8 +507,8 @@ def _tree(chain):
 
 @njit(cache=True)
 def rrt_connect(
-    start_chain, goal_chain, targets, lo, hi, step, edge_step, max_iters, deadline, rng,
-    spheres_on, robot, world, slack, key, ignore_target,
+    start_chain, goal_chain, targets, lo, hi, step, edge_step, max_iters, max_checks,
+    deadline, rng, spheres_on, robot, world, slack, key, ignore_target,
 ):  # fmt: skip
     """Bidirectional RRT-Connect in joint space (rad).
 
@@ -518,7 +518,8 @@ def rrt_connect(
     box [lo, hi], extends one tree toward it by at most ``step`` (rad, Euclidean) and
     connects the other tree to the new node; the trees swap roles every iteration. Edges
     are checked by :func:`edge_free` at ``edge_step``. Stops after ``max_iters``
-    iterations or at ``deadline`` (``time.perf_counter`` s). Draws come from ``rng`` (a
+    iterations, after the iteration in which the configurations checked reach
+    ``max_checks``, or at ``deadline`` (``time.perf_counter`` s). Draws come from ``rng`` (a
     numpy Generator, advanced as ``rng.uniform(lo, hi)`` per draw would advance it).
 
     Returns (path (K, dof) start -> goal, K = 0 on failure; iterations; configurations
@@ -530,7 +531,7 @@ def rrt_connect(
     a_is_start = True
     q_rand = np.empty(dof)
     it = checks = used = 0
-    while it < max_iters:
+    while it < max_iters and checks < max_checks:
         if it % _CLOCK_EVERY == 0:
             with objmode(now="float64"):
                 now = _now()

@@ -39,8 +39,13 @@ numba): the same algorithm draw for draw as a Python loop over the same ``rng``,
 at half the time of that loop on the hardest Mico problems of the benchmark (whose
 Python loop cost about 30 us per extension, more than its collision checks).
 
-Determinism: the result is a function of the inputs and the draws of ``rng``, as long as
-the wall-clock cap ``max_time_s`` does not bind (``max_iters`` is the deterministic cap).
+Budget: ``max_checks`` caps the configurations one plan checks, the bound on its time
+(each check costs a few us); a search stops after the iteration that reaches it, and the
+plan then fails as ``capped``. The direct edge, the retarget, the shortcut and the
+validation are counted against it but never cut short (each is bounded by the path's
+length). Determinism: the result is a function of the inputs and the draws of ``rng``, as
+long as the wall-clock cap ``max_time_s`` does not bind (``max_iters`` and ``max_checks``
+are the deterministic caps).
 """
 
 from __future__ import annotations
@@ -63,6 +68,8 @@ VALIDATE_REFINE = 2
 #: the 140 ``rm`` trials, 14 succeeded with 1.0 and failed with 0.5 and 3 the other way
 #: (0.714 against 0.793), and 1.0 recovered 10 of those 14 when re-run.
 TREE_STEP_RAD = 1.0
+#: ``max_checks`` as the compiled search takes "no cap".
+_NO_CAP = 2**62
 
 
 @dataclass(frozen=True)
@@ -70,13 +77,16 @@ class PlanResult:
     """A plan: ``path`` (K, dof) waypoints (rad) from start to goal, or None on failure;
     ``seeded_used`` which seeding produced it ('retarget', 'tree' or 'none'); ``iters``
     RRT-Connect iterations; ``checks`` configurations collision-checked (the shortcut's
-    included); ``time_s`` wall time (s)."""
+    included); ``time_s`` wall time (s); ``capped``: the plan failed because a search
+    reached a cap (``max_checks``, ``max_iters`` or ``max_time_s``), not because its
+    start or goal is not free."""
 
     path: np.ndarray | None
     seeded_used: str
     iters: int
     checks: int
     time_s: float
+    capped: bool = False
 
     @property
     def success(self) -> bool:
@@ -87,7 +97,8 @@ class SeededPlanner:
     """Seeded RRT-Connect over ``scene`` for ``robot``.
 
     ``rng`` (Generator or seed) drives sampling and shortcutting; ``max_time_s`` (s) and
-    ``max_iters`` cap each search; ``step_rad`` (rad, Euclidean) is the tree's extension
+    ``max_iters`` cap each search, ``max_checks`` the configurations checked per plan (0:
+    no cap); ``step_rad`` (rad, Euclidean) is the tree's extension
     step; ``shortcut_iters`` random shortcut attempts; ``edge_step_rad`` (rad, max over
     joints) the spacing of the configurations checked on an edge; ``seeding=False``
     ignores seed paths; ``ignore_target`` plans without the target body (the final
@@ -101,6 +112,7 @@ class SeededPlanner:
         rng: np.random.Generator | int | None = None,
         max_time_s: float = 0.25,
         max_iters: int = 3000,
+        max_checks: int = 0,
         step_rad: float = TREE_STEP_RAD,
         shortcut_iters: int = 8,
         edge_step_rad: float = EDGE_STEP_RAD,
@@ -112,11 +124,14 @@ class SeededPlanner:
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.max_time_s = float(max_time_s)
         self.max_iters = int(max_iters)
+        self.max_checks = int(max_checks)
         self.step = float(step_rad)
         self.edge_step = float(edge_step_rad)
         self.shortcut_iters = int(shortcut_iters)
         self.seeding = bool(seeding)
         self.ignore_target = bool(ignore_target)
+        #: Whether a search of the running plan stopped at a cap without a path.
+        self._capped = False
 
     # ------------------------------------------------------------------ entry point
     def plan(
@@ -143,6 +158,7 @@ class SeededPlanner:
         # again with edges checked twice as finely.
         for step in (self.edge_step, 0.5 * self.edge_step):
             chk.step_rad = step
+            self._capped = False
             path, used, it = self._search(chk, t0, start, goal, seed)
             iters += it
             if path is None:
@@ -153,7 +169,8 @@ class SeededPlanner:
             iters += it
             if path is not None:
                 return PlanResult(path, used, iters, chk.checks, time.perf_counter() - t0)
-        return PlanResult(None, used, iters, chk.checks, time.perf_counter() - t0)
+        capped = self._capped
+        return PlanResult(None, used, iters, chk.checks, time.perf_counter() - t0, capped)
 
     def _validated(self, chk, t0, path) -> tuple[np.ndarray | None, int]:
         """``path`` with every edge free on a ``VALIDATE_REFINE`` times finer grid; an edge
@@ -260,14 +277,21 @@ class SeededPlanner:
         def stack(qs: list[np.ndarray]) -> np.ndarray:
             return np.ascontiguousarray(np.reshape(qs, (-1, dof)), dtype=float)
 
+        checks_left = self.max_checks - chk.checks if self.max_checks > 0 else _NO_CAP
+        if checks_left <= 0:
+            self._capped = True
+            return None, 0
         path, iters, checks = compiled.rrt_connect(
             stack(start_chain), stack(goal_chain), stack(targets),
             np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
-            self.step, float(chk.step_rad), self.max_iters, t0 + self.max_time_s,
-            self.rng, *chk.scene.kernel_args(chk.ignore_target),
+            self.step, float(chk.step_rad), self.max_iters, checks_left,
+            t0 + self.max_time_s, self.rng, *chk.scene.kernel_args(chk.ignore_target),
         )  # fmt: skip
         chk.count(int(checks))
-        return (path if len(path) else None), int(iters)
+        if not len(path):
+            self._capped = True
+            return None, int(iters)
+        return path, int(iters)
 
     def _sampling_box(self, start, goal, seed) -> tuple[np.ndarray, np.ndarray]:
         pts = np.vstack([start, goal] + ([] if seed is None else [seed]))

@@ -148,7 +148,7 @@ class PlanningScene(CollisionChecker):
         self.edge_all_free(home, near)
         compiled.edge_free(home, near, 1.0, 1, *exact, self._work)
         compiled.rrt_connect(
-            home[None], near[None], home[None][:0], home, near, 1.0, 1.0, 1, np.inf,
+            home[None], near[None], home[None][:0], home, near, 1.0, 1.0, 1, 1, np.inf,
             np.random.default_rng(0), *exact,
         )  # fmt: skip
         _settle_heap()
