@@ -298,6 +298,39 @@ def test_plan_failed_when_the_arm_starts_in_collision():
     assert ctrl.stats.statuses == {"plan_failed": 1}
 
 
+@pytest.mark.parametrize("lazy_plan_m", [0.0, 0.05, 5.0])
+def test_lazy_replanning_keeps_the_trajectory_while_far_from_the_same_grasp(lazy_plan_m):
+    """The original's lazy replanning: a second cycle on the same grasp, the object
+    unmoved and the first trajectory still running, plans again unless the hand is
+    farther than ``lazy_plan_m`` from the pre-grasp (0: off)."""
+    config = ControllerConfig(lazy_plan_m=lazy_plan_m)
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), config=config)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    first = ctrl.cycle(_at_home(0.0))
+    assert first.status is Status.TRACKING and first.trajectory is not None
+    gap = np.linalg.norm(fk(UR5, UR5.home)[:3, 3] - ctrl.planned_pregrasp[:3, 3])
+    assert 0.05 < gap < 5.0
+    t = 0.5
+    assert t < first.trajectory.end_time
+    ctrl.observe(t, Pose(CUBE_AT))
+    second = ctrl.cycle(_at_home(t))
+    if 0 < lazy_plan_m < gap:
+        assert second.status is Status.KEEPING and second.status.found_grasp
+        assert second.trajectory is None and ctrl.stats.num_replans == 1
+    else:
+        assert second.status is Status.TRACKING and ctrl.stats.num_replans == 2
+
+
+def test_lazy_replanning_plans_once_the_object_has_moved():
+    config = ControllerConfig(lazy_plan_m=0.05)
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), config=config)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+    moved = (CUBE_AT[0], CUBE_AT[1] + 1.5 * config.lazy_travel_m, CUBE_AT[2])
+    ctrl.observe(0.5, Pose(moved))
+    assert ctrl.cycle(_at_home(0.5)).status is Status.TRACKING
+
+
 def test_a_plan_out_of_budget_says_plan_unfinished_and_the_arm_goes_on():
     """The planner's budget runs out: the cycle commands nothing new (the previous
     trajectory goes on) and says why."""

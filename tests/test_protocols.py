@@ -74,6 +74,7 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "execution",
         "grasp_check",
         "plan_checks",
+        "lazy_plan_m",
     }
     for o in controller:
         assert o.default == getattr(cfg, o.name)

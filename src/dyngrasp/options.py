@@ -345,6 +345,19 @@ OPTIONS: tuple[Option, ...] = (
         controller=True,
     ),
     Option(
+        "lazy_plan_m",
+        float,
+        ControllerConfig.lazy_plan_m,
+        "the original code's lazy replanning: no motion plan in a cycle while the hand is "
+        "farther than this (m) from the pre-grasp of the same grasp, its trajectory still "
+        f"running and the object moved under {ControllerConfig.lazy_travel_m} m since the "
+        "last plan; 0: plan every cycle (the paper's Algorithm 1)",
+        low=0.0,
+        high=10.0,
+        bounds_from="a distance in m; 0 turns it off",
+        controller=True,
+    ),
+    Option(
         "grasp_check",
         str,
         ControllerConfig.grasp_check,
@@ -489,6 +502,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "kf_tuning": "original",
         "ablation_base": "reach",
         "knock_over": "fall",
+        "lazy_plan_m": 0.3,
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

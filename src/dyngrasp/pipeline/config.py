@@ -59,6 +59,13 @@ class ControllerConfig:
     #: deterministic bound on its time (0: no cap). Where it runs out, the cycle's status is
     #: ``plan_unfinished`` and the arm goes on with its previous trajectory.
     plan_checks: int = 3000
+    #: The original code's lazy replanning: a cycle plans no motion while the hand is
+    #: farther than this (m) from the chosen pre-grasp, the grasp is the previous cycle's,
+    #: the arm is still moving along its trajectory and the object's estimate has moved
+    #: less than ``lazy_travel_m`` (m) since the last plan (0: every cycle plans, as the
+    #: paper's Algorithm 1 does).
+    lazy_plan_m: float = 0.0
+    lazy_travel_m: float = 0.1
     #: Prediction horizon of a tracking cycle: "steps", the paper's 2/1/0 s rule by the
     #: distance to the pre-grasp; or "intercept", the time the arm needs to get there.
     horizon: str = "steps"

@@ -114,6 +114,10 @@ class Status(StrEnum):
     #: A grasp was reachable but the planner's budget (``plan_checks``, or its iteration
     #: cap) ran out before it found a path: the arm goes on with its previous trajectory.
     PLAN_UNFINISHED = "plan_unfinished"
+    #: Lazy replanning (``lazy_plan_m``): the hand far from the pre-grasp of the same
+    #: grasp and the object barely moved since the last plan: no new motion is planned and
+    #: the arm goes on with its trajectory.
+    KEEPING = "keeping"
     #: A path was found, but its timed trajectory meets the moving target (or, with
     #: ``hold_check_s``, the arm resting at the pre-grasp would).
     PATH_BLOCKED = "path_blocked"
@@ -130,6 +134,7 @@ class Status(StrEnum):
         """Did this tracking cycle find a reachable grasp?"""
         return self in (
             Status.TRACKING,
+            Status.KEEPING,
             Status.PLAN_FAILED,
             Status.PLAN_UNFINISHED,
             Status.PATH_BLOCKED,
@@ -275,6 +280,8 @@ class DynamicGraspController:
         """When (s) the latest tracking trajectory reaches its pre-grasp ("intercept")."""
         self._next_batch = 1
         """The ranking's batch the next capped search goes on from (``more_grasps``)."""
+        self._planned_from: np.ndarray | None = None
+        """The object's estimated position (m, world) when the last motion plan was made."""
         self.planner = SeededPlanner(
             scene,
             robot,
@@ -452,7 +459,8 @@ class DynamicGraspController:
         if choice is None:
             return Status.NO_REACHABLE_GRASP, None
         g, q_pre, _ = choice
-        if self.current is not None and g != self.current:
+        switched = self.current is not None and g != self.current
+        if switched:
             self.stats.num_grasp_switches += 1
         self.current = g
         self.planned_pregrasp = obj @ self.grasps.pregrasps[g]
@@ -460,7 +468,27 @@ class DynamicGraspController:
         trace = self._trace
         trace.chosen, trace.pregrasp, trace.q_pre = g, self.planned_pregrasp, q_pre
         trace.grasp = obj @ self.grasps.grasps[g]
+        if self._lazy(arm, switched):
+            return Status.KEEPING, None
         return self._plan_to(arm, q_pre)
+
+    def _lazy(self, arm: ArmState, switched: bool) -> bool:
+        """Does lazy replanning (:attr:`ControllerConfig.lazy_plan_m`) skip this cycle's
+        motion plan? The original's test: the hand (TCP, world) farther than
+        ``lazy_plan_m`` from the chosen pre-grasp, the grasp not ``switched``, the arm's
+        trajectory not yet ended, and the object's estimate less than ``lazy_travel_m``
+        from where it was at the last plan."""
+        cfg = self.cfg
+        if cfg.lazy_plan_m <= 0 or switched or self._planned_from is None:
+            return False
+        if arm.t >= self.trajectory.end_time:
+            return False
+        ee = fk(self.robot, arm.q)[:3, 3]
+        if np.linalg.norm(ee - self.planned_pregrasp[:3, 3]) <= cfg.lazy_plan_m:
+            return False
+        return bool(
+            np.linalg.norm(self._trace.estimate[:3] - self._planned_from) < cfg.lazy_travel_m
+        )
 
     def _batches(self, n_ranked: int) -> list[int]:
         """The ranking's batches (of ``FILTER_SIZE``) this cycle tries, in order: the
@@ -623,6 +651,7 @@ class DynamicGraspController:
         self.clock.charge("plan", time.perf_counter() - t_plan)
         if traj is not None:
             self.previous_path = result.path
+            self._planned_from = np.array(self._trace.estimate[:3])
         return status, traj
 
     def _timed(self, t0: float, path: np.ndarray, v0: np.ndarray) -> JointTrajectory:
