@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from dyngrasp.errors import DyngraspError
+from dyngrasp.planning import PLAN_CHECKS
 
 #: CANGRASP's tests (:attr:`ControllerConfig.cangrasp`).
 CANGRASP_MODES = ("grasp", "grasp-or-joints", "pregrasp")
@@ -58,7 +59,7 @@ class ControllerConfig:
     #: The planner's budget per cycle: configurations one plan checks at most, a
     #: deterministic bound on its time (0: no cap). Where it runs out, the cycle's status is
     #: ``plan_unfinished`` and the arm goes on with its previous trajectory.
-    plan_checks: int = 3000
+    plan_checks: int = PLAN_CHECKS
     #: The original code's lazy replanning: a cycle plans no motion while the hand is
     #: farther than this (m) from the chosen pre-grasp, the grasp is the previous cycle's,
     #: the arm is still moving along its trajectory and the object's estimate has moved

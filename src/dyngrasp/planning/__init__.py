@@ -1,1 +1,6 @@
 """dyngrasp.planning"""
+
+#: The planner's budget a trial gives each plan: configurations checked at most
+#: (:class:`~dyngrasp.planning.planner.SeededPlanner`'s ``max_checks``; the controller's
+#: ``plan_checks`` default, and what ``dyngrasp bench planning`` plans with).
+PLAN_CHECKS = 3000

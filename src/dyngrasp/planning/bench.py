@@ -8,7 +8,7 @@ then from that pre-grasp to a pre-grasp of the target at another time. A goal is
 collision-free IK solution of a pre-grasp of the object's geometric grasps (random grasp
 order, the solution nearest the start first). Only feasible problems count: start and
 goal collision-free. Start states are at rest. Every plan has a trial's budget of
-configurations checked (``plan_checks``, :data:`PLAN_CHECKS`); ``capped`` counts the
+configurations checked (:data:`dyngrasp.planning.PLAN_CHECKS`); ``capped`` counts the
 problems it stopped unsolved, which count as failures in ``success_rate``.
 
 Moving-goal cycles: sequences on ``slab`` and ``obstacles`` tasks; the target advances
@@ -54,7 +54,7 @@ from dyngrasp.motions.task import Task
 from dyngrasp.objects import object_names
 from dyngrasp.objects.models import object_model
 from dyngrasp.physical import PAD_HALF_HEIGHT_M
-from dyngrasp.pipeline.config import ControllerConfig
+from dyngrasp.planning import PLAN_CHECKS
 from dyngrasp.planning.collision import EDGE_STEP_RAD
 from dyngrasp.planning.path_retime import retime_path, trajectory_free
 from dyngrasp.planning.planner import SeededPlanner
@@ -70,9 +70,6 @@ CHANGE_POINTS = 32
 #: Wall-clock cap (s) of each plan here: generous, so that the deterministic iteration cap
 #: decides success and a loaded machine only shows in the times.
 PLAN_TIME_CAP_S = 1.0
-#: Each plan's budget of configurations checked: a trial's (``plan_checks``), so that the
-#: times here are those of a trial's cycles; a plan that reaches it fails as ``capped``.
-PLAN_CHECKS = ControllerConfig.plan_checks
 
 
 # ---------------------------------------------------------------------------- scenes
