@@ -163,6 +163,35 @@ def test_ur5_analytic_ik_round_trip(specs):
     assert worst < 1e-5
 
 
+def test_dls_ik_solves_a_seed_repeated_for_a_target_once(specs, monkeypatch):
+    """A target's seed equal to one before it (a warm start that fell back to the common
+    seed) reaches the kernel once, and its answer is what solving it alone gives."""
+    from dyngrasp.robots import ik_compiled
+    from dyngrasp.robots.ik import dls_ik
+
+    spec = specs["mico"]
+    targets = fk(spec, random_q(spec, 4, 5))
+    common = random_q(spec, 1, 6)[0]
+    seeds = np.stack([random_q(spec, 4, 7), np.tile(common, (4, 1))], axis=1)
+    seeds[1::2, 0] = common  # targets 1 and 3 repeat the common seed
+    solved = []
+    real = ik_compiled.solve_batch
+
+    def counting(t, s, *rest):
+        solved.append(len(t))
+        return real(t, s, *rest)
+
+    monkeypatch.setattr(ik_compiled, "solve_batch", counting)
+    q, ok = dls_ik(spec, targets, seeds)
+    assert solved == [6]
+    for m in range(4):
+        for k in range(2):
+            q1, ok1 = dls_ik(spec, targets[m : m + 1], seeds[m, k][None])
+            np.testing.assert_array_equal(q[m, k], q1[0, 0])
+            assert ok[m, k] == ok1[0, 0]
+    np.testing.assert_array_equal(q[1, 0], q[1, 1])
+
+
 def test_ur5_ik_reference_shift_and_order(specs):
     spec = specs["ur5"]
     q = np.array([0.3, -1.2, 1.0, -1.4, -1.57, 5.5])

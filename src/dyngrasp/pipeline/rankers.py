@@ -223,16 +223,17 @@ class AllGrasps(GraspRanker):
 
 def merge_top(orders: list[np.ndarray], k: int) -> np.ndarray:
     """The first k distinct indices taking from each ranked list in turn."""
+    lists = [np.asarray(o).tolist() for o in orders]
     out: list[int] = []
     seen: set[int] = set()
-    pos = [0] * len(orders)
-    while len(out) < k and any(p < len(o) for p, o in zip(pos, orders, strict=True)):
-        for i, o in enumerate(orders):
-            while pos[i] < len(o) and int(o[pos[i]]) in seen:
+    pos = [0] * len(lists)
+    while len(out) < k and any(p < len(o) for p, o in zip(pos, lists, strict=True)):
+        for i, o in enumerate(lists):
+            while pos[i] < len(o) and o[pos[i]] in seen:
                 pos[i] += 1
             if pos[i] < len(o) and len(out) < k:
-                seen.add(int(o[pos[i]]))
-                out.append(int(o[pos[i]]))
+                seen.add(o[pos[i]])
+                out.append(o[pos[i]])
                 pos[i] += 1
     return np.array(out, dtype=int)
 

@@ -238,16 +238,29 @@ def dls_ik(
     seeds = np.asarray(seeds, dtype=float)
     seeds = seeds.reshape(-1, spec.dof) if seeds.ndim < 3 else seeds
     m, s = t.shape[0], seeds.shape[-2]
-    q0 = np.broadcast_to(seeds, (m, s, spec.dof)).reshape(-1, spec.dof)
+    q0 = np.broadcast_to(seeds, (m, s, spec.dof))
+    # the iteration is deterministic: a seed equal to an earlier seed of the same target
+    # (a warm start that fell back to the common seed) is solved once and copied
+    if seeds.ndim < 3:
+        same = (seeds[:, None] == seeds[None]).all(axis=-1)
+        first = np.broadcast_to(np.argmax(same, axis=1), (m, s))
+    else:
+        first = np.argmax((q0[:, :, None] == q0[:, None]).all(axis=-1), axis=2)
+    own = (first == np.arange(s)).reshape(-1)
     settings = (float(pos_tol), float(rot_tol), int(max_iters), float(damping), float(max_step))
     # Fresh writeable C arrays: numba compiles a kernel per argument type, and a read-only
     # view (a broadcast seed) would be another type than the arrays of a later call.
-    q, ok = solve_batch(
-        np.array(np.repeat(t, s, axis=0), dtype=float, order="C"),
-        np.array(q0, dtype=float, order="C"),
+    q_own, ok_own = solve_batch(
+        np.array(np.repeat(t, s, axis=0)[own], dtype=float, order="C"),
+        np.array(q0.reshape(-1, spec.dof)[own], dtype=float, order="C"),
         *_kernel_model(spec),
         (*settings, int(stall_iters)),
     )
+    q = np.empty((m * s, spec.dof))
+    ok = np.empty(m * s, dtype=bool)
+    q[own], ok[own] = q_own, ok_own
+    source = (first + s * np.arange(m)[:, None]).reshape(-1)
+    q, ok = q[source], ok[source]
     return q.reshape(m, s, spec.dof), ok.reshape(m, s)
 
 
