@@ -502,7 +502,6 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "kf_tuning": "original",
         "ablation_base": "reach",
         "knock_over": "fall",
-        "lazy_plan_m": 0.3,
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):
