@@ -37,6 +37,28 @@ def test_quaternion_matrix_round_trip_matches_scipy():
     np.testing.assert_allclose(quat_to_matrix(qh), half, atol=1e-9)
 
 
+def test_one_rotation_converts_to_the_bits_of_a_batch():
+    """A single quaternion or matrix, or a few, take a scalar path; its results are those
+    of the batched path exactly, in each of the four cases of the matrix conversion."""
+    rng = np.random.default_rng(1)
+    quats = np.concatenate([rng.normal(size=(2000, 4)), np.eye(4), -np.eye(4)])
+    mats = quat_to_matrix(quats)
+    np.testing.assert_array_equal(mats, np.array([quat_to_matrix(q) for q in quats]))
+    flips = np.array([np.diag(d) for d in ([1.0, -1, -1], [-1.0, 1, -1], [-1.0, -1, 1])])
+    mats = np.concatenate([mats, flips, Rotation.random(2000, random_state=2).as_matrix()])
+    back = matrix_to_quat(mats)
+    np.testing.assert_array_equal(back, np.array([matrix_to_quat(m) for m in mats]))
+    for n in (0, 1, 5, 12, 13, 32, 33):  # small batches, converted one by one
+        np.testing.assert_array_equal(quat_to_matrix(quats[:n]), quat_to_matrix(quats)[:n])
+        np.testing.assert_array_equal(
+            matrix_to_quat(mats[-n:] if n else mats[:0]), back[len(back) - n :]
+        )
+    cases = np.argmax(
+        np.stack([np.trace(mats, axis1=1, axis2=2), *mats[:, [0, 1, 2], [0, 1, 2]].T]), 0
+    )
+    assert set(cases.tolist()) == {0, 1, 2, 3}
+
+
 def test_quat_multiply_is_rotation_composition():
     a = Rotation.random(50, random_state=2)
     b = Rotation.random(50, random_state=3)

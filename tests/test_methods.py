@@ -57,6 +57,29 @@ def test_rm_takes_top_five_of_each_and_fills_overlaps():
     assert overlap.tolist() == [0, 1, 2, 9, 3, 8, 4, 7, 5, 20]
 
 
+def test_merge_top_takes_the_next_unseen_index_of_each_list_in_turn():
+    """Against the definition, step by step, on lists of different lengths that overlap:
+    each turn takes the next index the result does not hold yet, a used-up list drops
+    out, and the result stops at k."""
+
+    def by_definition(orders, k):
+        out, pos = [], [0] * len(orders)
+        while len(out) < k and any(p < len(o) for p, o in zip(pos, orders, strict=True)):
+            for i, o in enumerate(orders):
+                while pos[i] < len(o) and o[pos[i]] in out:
+                    pos[i] += 1
+                if pos[i] < len(o) and len(out) < k:
+                    out.append(int(o[pos[i]]))
+                    pos[i] += 1
+        return out
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        orders = [rng.permutation(30)[: rng.integers(0, 30)] for _ in range(rng.integers(1, 4))]
+        k = int(rng.integers(0, 40))
+        assert merge_top(orders, k).tolist() == by_definition(orders, k)
+
+
 def test_rm_plus_is_rm_with_the_controller_improvements():
     plus, rm = get_method("rm+"), get_method("rm")
     assert (plus.ranking, plus.predictor) == (rm.ranking, rm.predictor)

@@ -134,3 +134,17 @@ def test_positions_at_gives_what_sample_gives_at_each_time(samples):
     times = np.concatenate([np.linspace(1.0, traj.end_time + 0.5, 333), [traj.t0, traj.end_time]])
     want = np.array([traj.sample(t)[0] for t in times])
     np.testing.assert_array_equal(traj.positions_at(times), want)
+
+
+def test_blended_path_evaluates_any_order_of_s_alike():
+    """Arc lengths in order (a trajectory's samples, evaluated run by run) and the same
+    arc lengths shuffled give the same positions and tangents, bit for bit."""
+    rng = np.random.default_rng(4)
+    geom = BlendedPath(np.cumsum(rng.normal(size=(8, 6)), axis=0))
+    s = np.linspace(-0.1, geom.length + 0.1, 500)
+    q, d = geom.evaluate(s)
+    perm = rng.permutation(len(s))
+    q_p, d_p = geom.evaluate(s[perm])
+    np.testing.assert_array_equal(q_p, q[perm])
+    np.testing.assert_array_equal(d_p, d[perm])
+    assert len(geom.segments) > 8 and geom.evaluate(np.zeros(0))[0].shape == (0, 6)

@@ -10,6 +10,7 @@ Conventions used across the project:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,6 +37,12 @@ __all__ = [
 ]
 
 
+#: Up to this many quaternions / matrices convert one by one in Python floats, faster than
+#: the batched array path for so few (the results are the same).
+_FEW_QUATS = 12
+_FEW_MATRICES = 32
+
+
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles (rad) to ``[-pi, pi)``."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
@@ -44,6 +51,10 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` from quaternions ``(..., 4)`` in xyzw order."""
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):
+        return np.array(_quat_to_matrix_one(*q.tolist()))
+    if q.ndim == 2 and q.shape[1] == 4 and len(q) <= _FEW_QUATS:
+        return np.array([_quat_to_matrix_one(*r) for r in q.tolist()]).reshape(len(q), 3, 3)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     x, y, z, w = np.moveaxis(q, -1, 0)
     m = np.empty(q.shape[:-1] + (3, 3))
@@ -59,9 +70,25 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     return m
 
 
+def _quat_to_matrix_one(x: float, y: float, z: float, w: float) -> list[list[float]]:
+    """:func:`quat_to_matrix` of one quaternion in Python floats (rows): the same
+    operations in the same order, so the same results, without the array overhead."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+
+
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:
     """Quaternions ``(..., 4)`` xyzw with ``w >= 0`` from rotation matrices ``(..., 3, 3)``."""
     m = np.asarray(m, dtype=float)[..., :3, :3]
+    if m.shape == (3, 3):
+        return np.array(_matrix_to_quat_one(m.tolist()))
+    if m.ndim == 3 and len(m) <= _FEW_MATRICES:
+        return np.array([_matrix_to_quat_one(r) for r in m.tolist()]).reshape(len(m), 4)
     batch = m.shape[:-2]
     m = m.reshape(-1, 3, 3)
     tr = np.trace(m, axis1=1, axis2=2)
@@ -121,6 +148,32 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q[q[:, 3] < 0] *= -1.0
     return q.reshape(batch + (4,))
+
+
+def _matrix_to_quat_one(r: list[list[float]]) -> list[float]:
+    """:func:`matrix_to_quat` of one rotation (rows as Python floats): the same case, the
+    same operations in the same order, so the same results, without the array overhead."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+    tr = r00 + r11 + r22
+    diag = (tr, r00, r11, r22)
+    case = diag.index(max(diag))
+    if case == 0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = [(r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s, 0.25 * s]
+    elif case == 1:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = [0.25 * s, (r01 + r10) / s, (r02 + r20) / s, (r21 - r12) / s]
+    elif case == 2:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q = [(r01 + r10) / s, 0.25 * s, (r12 + r21) / s, (r02 - r20) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q = [(r02 + r20) / s, (r12 + r21) / s, 0.25 * s, (r10 - r01) / s]
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    q = [v / n for v in q]
+    if q[3] < 0:
+        q = [v * -1.0 for v in q]
+    return q
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

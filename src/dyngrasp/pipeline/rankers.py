@@ -223,18 +223,20 @@ class AllGrasps(GraspRanker):
 
 def merge_top(orders: list[np.ndarray], k: int) -> np.ndarray:
     """The first k distinct indices taking from each ranked list in turn."""
-    lists = [np.asarray(o).tolist() for o in orders]
+    rests = [iter(np.asarray(o).tolist()) for o in orders]
     out: list[int] = []
     seen: set[int] = set()
-    pos = [0] * len(lists)
-    while len(out) < k and any(p < len(o) for p, o in zip(pos, lists, strict=True)):
-        for i, o in enumerate(lists):
-            while pos[i] < len(o) and o[pos[i]] in seen:
-                pos[i] += 1
-            if pos[i] < len(o) and len(out) < k:
-                seen.add(o[pos[i]])
-                out.append(o[pos[i]])
-                pos[i] += 1
+    while len(out) < k and rests:
+        for rest in list(rests):
+            if len(out) >= k:
+                break
+            for g in rest:
+                if g not in seen:
+                    seen.add(g)
+                    out.append(g)
+                    break
+            else:  # this list is used up
+                rests.remove(rest)
     return np.array(out, dtype=int)
 
 

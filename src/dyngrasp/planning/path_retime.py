@@ -172,6 +172,11 @@ class BlendedPath:
         dof = self.waypoints.shape[1]
         q = np.empty((len(s), dof))
         d = np.empty((len(s), dof))
+        if len(idx) and np.all(idx[1:] >= idx[:-1]):  # s in order (trajectory samples): runs
+            cuts = [0, *(np.flatnonzero(np.diff(idx)) + 1).tolist(), len(s)]
+            for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+                q[a:b], d[a:b], _ = self.segments[int(idx[a])].evaluate(s[a:b])
+            return q, d
         for k in np.unique(idx):
             m = idx == k
             qk, dk, _ = self.segments[k].evaluate(s[m])

@@ -188,7 +188,13 @@ def ur_ik(
     reference's value (default 0). Branches whose FK misses the target by more
     than ``pos_tol`` m or ``rot_tol`` rad (numerically degenerate) are dropped.
     """
-    t = _targets(targets)
+    q, keep = _ur_ik_rows(spec, _targets(targets), reference, pos_tol, rot_tol)
+    return [q[m][keep[m]] for m in range(q.shape[0])]
+
+
+def _ur_ik_rows(spec, t, reference, pos_tol=1e-6, rot_tol=1e-5) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ur_ik` as arrays: every branch ``q`` (M, 8, 6) and ``keep`` (M, 8), the
+    distinct solutions it returns."""
     q, ok = ur_ik_candidates(spec, t, 0.0 if reference is None else float(reference[5]))
     if reference is not None:
         q = nearest_equivalent(spec, q, reference)
@@ -198,16 +204,30 @@ def ur_ik(
     if flat_ok.any():
         tt = np.repeat(t, 8, axis=0)[flat_ok]
         good[flat_ok] = _accurate(spec, q.reshape(-1, 6)[flat_ok], tt, pos_tol, rot_tol)
-    return _distinct(q, good.reshape(ok.shape))
+    return q, _distinct_rows(q, good.reshape(ok.shape))
 
 
-def _distinct(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> list[np.ndarray]:
-    """Per target ``m``, the rows of ``q[m]`` (M, K, dof) that ``valid[m]`` (M, K) marks,
+def _distinct_rows(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> np.ndarray:
+    """(M, K) bool: the rows of ``q[m]`` (M, K, dof) that ``valid[m]`` (M, K) marks,
     without later near-duplicates among them (max joint difference < ``tol``)."""
     close = np.abs(q[:, :, None] - q[:, None]).max(axis=-1) < tol
     close &= valid[:, :, None] & valid[:, None, :]
-    keep = valid & ~np.triu(close, k=1).any(axis=1)
+    return valid & ~np.triu(close, k=1).any(axis=1)
+
+
+def _distinct(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> list[np.ndarray]:
+    """Per target ``m``, the rows of ``q[m]`` that :func:`_distinct_rows` keeps."""
+    keep = _distinct_rows(q, valid, tol)
     return [q[m][keep[m]] for m in range(q.shape[0])]
+
+
+def _nearest_first(q: np.ndarray, keep: np.ndarray, ref: np.ndarray) -> list[np.ndarray]:
+    """Per target ``m``, the rows of ``q[m]`` (M, K, dof) that ``keep[m]`` marks, nearest
+    ``ref`` (dof,) first (Euclidean; ties in row order)."""
+    d = np.where(keep, np.linalg.norm(q - ref, axis=-1), np.inf)
+    order = np.argsort(d, axis=1, kind="stable")
+    counts = keep.sum(axis=1)
+    return [q[m, order[m, : counts[m]]] for m in range(q.shape[0])]
 
 
 def dls_ik(
@@ -376,29 +396,29 @@ def solve_ik(
     seeds = None if seeds is None else np.asarray(seeds, float).reshape(-1, spec.dof)
     ref = None if seeds is None else seeds[0]
     if spec.ur_dh is not None:
-        sols = ur_ik(spec, t, reference=ref)
+        q, keep = _ur_ik_rows(spec, t, ref)
+        if ref is None:
+            return [q[m][keep[m]] for m in range(len(q))]
+        return _nearest_first(q, keep, ref)
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
+    lo = np.where(spec.continuous, -np.pi, spec.lower)
+    hi = np.where(spec.continuous, np.pi, spec.upper)
+    random = rng.uniform(lo, hi, size=(n_random_seeds, spec.dof))
+    given = _per_target_seeds(spec, len(t), seeds, target_seeds)
+    if given is not None and random_if_unsolved:
+        n_given = given.shape[1]
+        q, ok = dls_ik(spec, t, given)
+        allowed = np.ones(len(t), bool) if random_allowed is None else random_allowed
+        unsolved = np.flatnonzero(~ok.any(axis=1) & allowed)
+        if unsolved.size and n_random_seeds:
+            qr, okr = dls_ik(spec, t[unsolved], random)
+            q = np.concatenate([q, np.zeros((len(t), n_random_seeds, spec.dof))], axis=1)
+            ok = np.concatenate([ok, np.zeros((len(t), n_random_seeds), bool)], axis=1)
+            q[unsolved, n_given:], ok[unsolved, n_given:] = qr, okr
     else:
-        rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
-        lo = np.where(spec.continuous, -np.pi, spec.lower)
-        hi = np.where(spec.continuous, np.pi, spec.upper)
-        random = rng.uniform(lo, hi, size=(n_random_seeds, spec.dof))
-        given = _per_target_seeds(spec, len(t), seeds, target_seeds)
-        if given is not None and random_if_unsolved:
-            n_given = given.shape[1]
-            q, ok = dls_ik(spec, t, given)
-            allowed = np.ones(len(t), bool) if random_allowed is None else random_allowed
-            unsolved = np.flatnonzero(~ok.any(axis=1) & allowed)
-            if unsolved.size and n_random_seeds:
-                qr, okr = dls_ik(spec, t[unsolved], random)
-                q = np.concatenate([q, np.zeros((len(t), n_random_seeds, spec.dof))], axis=1)
-                ok = np.concatenate([ok, np.zeros((len(t), n_random_seeds), bool)], axis=1)
-                q[unsolved, n_given:], ok[unsolved, n_given:] = qr, okr
-        else:
-            rand = np.broadcast_to(random, (len(t), *random.shape))
-            q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
-        if ref is not None:
-            q = nearest_equivalent(spec, q, ref)
-        sols = _distinct(q, ok, tol=1e-3)
-    if ref is not None:
-        sols = [s[np.argsort(np.linalg.norm(s - ref, axis=-1), kind="stable")] for s in sols]
-    return sols
+        rand = np.broadcast_to(random, (len(t), *random.shape))
+        q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
+    if ref is None:
+        return _distinct(q, ok, tol=1e-3)
+    q = nearest_equivalent(spec, q, ref)
+    return _nearest_first(q, _distinct_rows(q, ok, tol=1e-3), ref)
