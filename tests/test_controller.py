@@ -923,6 +923,23 @@ def test_waypoints_execution_plays_the_planned_path_as_the_original():
         other.cycle(_at_home(0.0))
 
 
+def test_waypoints_execution_plays_chomp_states_when_asked():
+    """With ``waypoint_planner`` chomp the tracking motion is the planned path's CHOMP
+    states instead, played the same way."""
+    from dyngrasp.planning.waypoint_execution import chomp_states, iptp_durations, stepped
+
+    cfg = ControllerConfig(execution="waypoints", waypoint_planner="chomp")
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), config=cfg)
+    ctrl.observe(0.0, Pose(CUBE_AT))
+    cmd = ctrl.cycle(_at_home(0.0))
+    assert cmd.status is Status.TRACKING
+    states = chomp_states(ctrl.previous_path)
+    played = stepped(
+        cmd.trajectory.t0, states, iptp_durations(states, UR5.max_velocity, UR5.max_acceleration)
+    )
+    np.testing.assert_allclose(cmd.trajectory.positions, played.positions)
+
+
 # ---------------------------------------------------------------------- no physics engine
 def test_the_controller_runs_without_pybullet():
     """In a fresh interpreter, importing the controller and running cycles over the fake

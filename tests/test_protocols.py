@@ -72,6 +72,7 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "pick_cost",
         "final_approach",
         "execution",
+        "waypoint_planner",
         "grasp_check",
         "plan_checks",
         "lazy_plan_m",

@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from dyngrasp.planning.trajectory import EXECUTION_DT
-from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
+from dyngrasp.planning.waypoint_execution import (
+    CHOMP_STATES,
+    chomp_states,
+    iptp_durations,
+    ompl_states,
+    stepped,
+)
 from dyngrasp.robots import get_robot
 
 MICO = get_robot("mico").moving_at("original")
@@ -89,3 +95,25 @@ def test_a_plan_that_does_not_move_stays_where_it_is():
     states = np.array([MICO.home, MICO.home])
     out = stepped(2.0, states, iptp_durations(states, V, A))
     np.testing.assert_allclose(out.positions, MICO.home[None])
+
+
+def test_chomp_spreads_its_fixed_states_evenly_along_the_path():
+    path = np.array([np.zeros(6), np.r_[0.3, np.zeros(5)], np.r_[0.3, 0.4, np.zeros(4)]])
+    states = chomp_states(path)
+    assert len(states) == CHOMP_STATES
+    np.testing.assert_allclose(states[[0, -1]], path[[0, -1]])
+    along = states[:, 0] + states[:, 1]  # arc length: x on the first edge, 0.3 + y after
+    np.testing.assert_allclose(along, np.linspace(0.0, 0.7, CHOMP_STATES), atol=1e-12)
+    assert np.allclose(np.minimum(0.3 - states[:, 0], states[:, 1]), 0.0)  # on the path
+
+
+@pytest.mark.parametrize("dq", [0.02, 0.05, 0.1])
+def test_a_short_replan_runs_faster_as_chomp_states_than_as_ompl_states(dq):
+    """The same short move: OMPL's one segment plays at the velocity limit; CHOMP's 101
+    states, segments mostly under two physics steps, play in a fraction of that."""
+    path = np.array([MICO.home, MICO.home + dq])
+    seg = MICO.original.plan_segment_rad
+    ompl = stepped(0.0, ompl_states(path, seg), iptp_durations(ompl_states(path, seg), V, A))
+    chomp = stepped(0.0, chomp_states(path), iptp_durations(chomp_states(path), V, A))
+    np.testing.assert_allclose(chomp.positions[-1], path[-1])
+    assert chomp.duration < 0.6 * ompl.duration

@@ -37,9 +37,11 @@ from dyngrasp.pipeline.config import (
     GRASP_CHECKS,
     PICK_COSTS,
     RANK_CHARGES,
+    WAYPOINT_PLANNERS,
     ControllerConfig,
 )
 from dyngrasp.pipeline.rankers import MERGES
+from dyngrasp.planning.waypoint_execution import CHOMP_STATES
 
 #: Task layouts (the ``task_layout`` option): "all-around", the paper's text; "original",
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
@@ -385,6 +387,16 @@ OPTIONS: tuple[Option, ...] = (
         "original played its planner's waypoints (OMPL's interpolation, MoveIt's time "
         "parameterisation, one target per physics step, each segment a step short)",
         choices=EXECUTIONS,
+        controller=True,
+    ),
+    Option(
+        "waypoint_planner",
+        str,
+        ControllerConfig.waypoint_planner,
+        "under execution waypoints, whose waypoints are played: ompl, the path's vertices "
+        "interpolated as OMPL did (the original's Table I scripts), or chomp, CHOMP's "
+        f"{CHOMP_STATES} states per plan (the original's per-scenario Mico scripts)",
+        choices=WAYPOINT_PLANNERS,
         controller=True,
     ),
     Option(

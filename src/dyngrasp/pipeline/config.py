@@ -17,6 +17,8 @@ PICK_COSTS = ("pregrasp", "both")
 FINAL_APPROACHES = ("follow", "joint-linear")
 #: How planned motions are executed (:attr:`ControllerConfig.execution`).
 EXECUTIONS = ("timed", "waypoints")
+#: Whose waypoints ``waypoints`` execution plays (:attr:`ControllerConfig.waypoint_planner`).
+WAYPOINT_PLANNERS = ("ompl", "chomp")
 #: What PICKGRASP checks the open hand at the grasp against (:attr:`ControllerConfig.grasp_check`).
 GRASP_CHECKS = ("shape", "stand-in", "none")
 
@@ -124,6 +126,10 @@ class ControllerConfig:
     #: with each segment a step short: :mod:`dyngrasp.planning.waypoint_execution`), and
     #: the joint-linear approach's first target, the pre-grasp IK, commanded at once.
     execution: str = "timed"
+    #: Under ``waypoints`` execution, the planner whose waypoints are played: "ompl", the
+    #: path's vertices interpolated as OMPL did (the original's Table I scripts); "chomp",
+    #: CHOMP's fixed number of states per plan (the original's per-scenario Mico scripts).
+    waypoint_planner: str = WAYPOINT_PLANNERS[0]
 
 
 _CHOICES = {
@@ -132,6 +138,7 @@ _CHOICES = {
     "pick_cost": PICK_COSTS,
     "final_approach": FINAL_APPROACHES,
     "execution": EXECUTIONS,
+    "waypoint_planner": WAYPOINT_PLANNERS,
     "grasp_check": GRASP_CHECKS,
 }
 

@@ -51,7 +51,12 @@ from dyngrasp.planning.collision import EDGE_STEP_RAD, CollisionChecker
 from dyngrasp.planning.path_retime import retime_path
 from dyngrasp.planning.planner import SeededPlanner
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
-from dyngrasp.planning.waypoint_execution import iptp_durations, ompl_states, stepped
+from dyngrasp.planning.waypoint_execution import (
+    chomp_states,
+    iptp_durations,
+    ompl_states,
+    stepped,
+)
 from dyngrasp.prediction import Predictor
 from dyngrasp.robots import (
     RobotSpec,
@@ -290,12 +295,16 @@ class DynamicGraspController:
             max_time_s=self.cfg.plan_time_s,
             max_checks=self.cfg.plan_checks,
         )
-        # Compile (or load from numba's cache) the numerical IK now, before the first
-        # observation, not inside a cycle; its own generator, so the trial's is untouched.
+        # Compile (or load from numba's cache) the numerical IK and, for waypoints
+        # execution, MoveIt's timing now, before the first observation, not inside a
+        # cycle; the IK with its own generator, so the trial's is untouched.
         home = fk(robot, robot.home)[None]
         solve_ik(robot, home, seeds=robot.home[None], n_random_seeds=0)
         solve_ik_path(robot, home, robot.home, self.cfg.max_waypoint_jump_rad)
         nearest_solution(robot, robot.home[None], robot.home)
+        if self.cfg.execution == "waypoints":
+            states = np.stack([robot.home, robot.home + 0.1])
+            iptp_durations(states, robot.max_velocity, robot.max_acceleration, robot.home * 0)
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
@@ -666,7 +675,10 @@ class DynamicGraspController:
                 f"execution waypoints needs {self.robot.name}'s original planner, which only "
                 "the UR5 and the Mico have: use execution timed"
             )
-        states = ompl_states(path, original.plan_segment_rad)
+        if self.cfg.waypoint_planner == "chomp":
+            states = chomp_states(path)
+        else:
+            states = ompl_states(path, original.plan_segment_rad)
         limits = (self.robot.max_velocity, self.robot.max_acceleration)
         return stepped(t0, states, iptp_durations(states, *limits, v0))
 

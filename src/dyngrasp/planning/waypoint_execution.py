@@ -8,7 +8,10 @@ modelled here:
    interpolated it to ``max(2, round(length / segment))`` states in all, each edge getting
    states in proportion to its length; ``segment`` is 0.01 of the joint space's extent
    (the sum of the joints' ranges; 2 pi for a continuous joint) and lengths are L1 joint
-   distances. A short replan is therefore one straight segment.
+   distances. A short replan is therefore one straight segment. CHOMP, which the
+   original's per-scenario Mico scripts launched instead, returned a fixed
+   :data:`CHOMP_STATES` states per plan whatever its length (:func:`chomp_states`), so a
+   short replan became many tiny segments, most of them shorter than a physics step.
 2. **Timing** (:func:`iptp_durations`). MoveIt's iterative parabolic time
    parameterisation: each segment as long as its fastest joint needs at the velocity
    limit, then segments around any waypoint whose finite-difference acceleration
@@ -27,6 +30,7 @@ modelled here:
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
@@ -35,6 +39,8 @@ from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 IPTP_MAX_ITERATIONS = 100
 IPTP_MAX_TIME_CHANGE_S = 0.01
 IPTP_GROWTH = 1.01
+#: States per plan of CHOMP through MoveIt in the original (its 3 s trajectory every 0.03 s).
+CHOMP_STATES = 101
 
 
 def ompl_states(path: np.ndarray, segment_rad: float) -> np.ndarray:
@@ -60,6 +66,16 @@ def ompl_states(path: np.ndarray, segment_rad: float) -> np.ndarray:
     return np.concatenate(states)
 
 
+def chomp_states(path: np.ndarray, states: int = CHOMP_STATES) -> np.ndarray:
+    """``states`` waypoints evenly spaced in (Euclidean) arc length along ``path`` (K,
+    dof), its ends included: CHOMP's fixed discretisation of a plan."""
+    path = np.asarray(path, float)
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    s = np.linspace(0.0, cum[-1], max(2, int(states)))
+    return np.stack([np.interp(s, cum, path[:, j]) for j in range(path.shape[1])], axis=1)
+
+
+@njit(cache=True)
 def _grown(dq1: float, dq2: float, dt1: float, dt2: float, a_max: float, second: bool) -> float:
     """The first (``second`` False) or second segment's duration grown by
     :data:`IPTP_GROWTH` until the acceleration at their joint is within ``a_max``."""
@@ -82,19 +98,31 @@ def iptp_durations(
 ) -> np.ndarray:
     """Segment durations (s) MoveIt's iterative parabolic time parameterisation gives the
     waypoints ``states`` (K, dof) within the joint limits (rad/s, rad/s^2), starting at
-    ``start_velocity`` (rad/s; None: at rest) and ending at rest."""
-    q = np.asarray(states, float)
-    n = len(q)
-    if n < 2:
+    ``start_velocity`` (rad/s; None: at rest) and ending at rest. Compiled
+    (:func:`_iptp`)."""
+    q = np.ascontiguousarray(states, dtype=float)
+    if len(q) < 2:
         return np.zeros(0)
     dq = np.diff(q, axis=0)
     dt = np.max(np.abs(dq) / max_velocity, axis=1)
     dt = np.maximum(dt, 1e-6)
+    given = start_velocity is not None
+    v0 = np.ascontiguousarray(start_velocity if given else np.zeros(q.shape[1]), dtype=float)
+    # contiguous float arrays throughout: numba compiles one kernel per argument layout
+    a_max = np.ascontiguousarray(max_acceleration, dtype=float)
+    return _iptp(np.ascontiguousarray(dq), np.ascontiguousarray(dt), a_max, v0, given)
+
+
+@njit(cache=True)
+def _iptp(dq, dt, max_acceleration, v0, given):
+    """The passes of :func:`iptp_durations` over the initial durations ``dt`` (K - 1,) of
+    the segments ``dq`` (K - 1, dof), in place; returns ``dt``."""
+    n = dq.shape[0] + 1
     for _ in range(IPTP_MAX_ITERATIONS):
         updates = 0
         for backwards in (False, True):
-            for j in range(q.shape[1]):
-                a_max = float(max_acceleration[j])
+            for j in range(dq.shape[1]):
+                a_max = max_acceleration[j]
                 for count in range(n):
                     i = n - 1 - count if backwards else count
                     if i == 0:
@@ -104,17 +132,17 @@ def iptp_durations(
                     else:
                         d1, d2, t1, t2 = dq[i - 1, j], 0.0, dt[i - 1], dt[i - 1]
                     v1 = d1 / t1
-                    if i == 0 and start_velocity is not None:
-                        v1 = float(start_velocity[j])
+                    if i == 0 and given:
+                        v1 = v0[j]
                     a = 2.0 * (d2 / t2 - v1) / (t1 + t2)
                     if abs(a) <= a_max + 1e-9:
                         continue
                     if not backwards and i < n - 1:
-                        found = _grown(d1, d2, t1, t2, a_max, second=True)
+                        found = _grown(d1, d2, t1, t2, a_max, True)
                         dt[i] = min(t2 + IPTP_MAX_TIME_CHANGE_S, found)
                         updates += 1
                     elif backwards and i > 0:
-                        found = _grown(d1, d2, t1, t2, a_max, second=False)
+                        found = _grown(d1, d2, t1, t2, a_max, False)
                         dt[i - 1] = min(t1 + IPTP_MAX_TIME_CHANGE_S, found)
                         updates += 1
         if updates == 0:
