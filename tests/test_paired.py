@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import lzma
 from pathlib import Path
 
 import pytest
@@ -111,9 +112,12 @@ def test_bad_inputs_are_one_line_and_exit_2(tmp_path, capsys):
     other = _db(tmp_path / "other.sqlite", [_row(77, True, 1.0)])
     gz = tmp_path / "old.sqlite.gz"
     gz.write_bytes(gzip.compress(Path(old).read_bytes()))
+    xz = tmp_path / "old.sqlite.xz"
+    xz.write_bytes(lzma.compress(Path(old).read_bytes()))
     for args, words in (
         (["--old", old, "--new", old], "same database"),
         (["--old", str(gz), "--new", other], "gunzip -k"),
+        (["--old", str(xz), "--new", other], "xz -dk"),
         (["--old", old, "--new", other, "--md", str(tmp_path / "no" / "t.md")], "does not exist"),
         (["--old", old, "--new", str(tmp_path / "none.sqlite")], "no results database"),
         (["--old", old, "--new", other], "share no trial"),
@@ -122,3 +126,4 @@ def test_bad_inputs_are_one_line_and_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert words in err and "\n" not in err
     assert gzip.decompress(gz.read_bytes()) == Path(old).read_bytes()
+    assert lzma.decompress(xz.read_bytes()) == Path(old).read_bytes()

@@ -61,8 +61,9 @@ RESULT_KEYS = tuple(
     c.split()[0] for c in COLUMNS if c.split()[0] not in ("trial_id", "task_index", "result")
 )
 _FIX = "give a dyngrasp results database, or a new file"
-#: The first two bytes of a gzip file.
-GZIP_MAGIC = b"\x1f\x8b"
+#: The first bytes of a compressed file, and the command that unpacks it next to itself
+#: (the committed databases are gzip- or xz-compressed).
+COMPRESSED = {b"\x1f\x8b": ("gzipped", "gunzip -k"), b"\xfd7zXZ\x00": ("xz-compressed", "xz -dk")}
 
 
 def trial_id(task: dict, method: str, options: dict) -> str:
@@ -162,15 +163,16 @@ class ResultStore:
             raise DyngraspError(f"cannot read {self.path}: {e} ({_FIX})") from None
 
     def _not_a_database(self, error: Exception) -> str:
-        """Why ``self.path`` is refused: gzipped (the committed databases are), or not
+        """Why ``self.path`` is refused: compressed (the committed databases are), or not
         SQLite at all."""
         with open(self.path, "rb") as fh:
-            gzipped = fh.read(2) == GZIP_MAGIC
-        if gzipped:
-            return (
-                f"{self.path} is gzipped: `gunzip -k {self.path}` first, then give the "
-                "database it writes"
-            )
+            head = fh.read(8)
+        for magic, (kind, unpack) in COMPRESSED.items():
+            if head.startswith(magic):
+                return (
+                    f"{self.path} is {kind}: `{unpack} {self.path}` first, then give the "
+                    "database it writes"
+                )
         return f"{self.path} is not a dyngrasp results database: {error}"
 
     def _check(self) -> set[str]:
