@@ -331,6 +331,17 @@ def test_lazy_replanning_plans_once_the_object_has_moved():
     assert ctrl.cycle(_at_home(0.5)).status is Status.TRACKING
 
 
+def test_the_measured_clock_caps_a_plan_at_its_wall_time():
+    """Under the measured clock a plan gets ``measured_plan_s`` of wall time; under the
+    budget clock only the safety net ``plan_time_s``."""
+    cfg = ControllerConfig(measured_plan_s=0.004)
+    grasps = grasp_set(UR5, [top_grasp()])
+    measured = _fake_controller(grasps, config=cfg, clock=ComputeClock("measured"))
+    budget = _fake_controller(grasps, config=cfg, clock=ComputeClock("budget"))
+    assert measured.planner.max_time_s == 0.004
+    assert budget.planner.max_time_s == cfg.plan_time_s > 1.0
+
+
 def test_a_plan_out_of_budget_says_plan_unfinished_and_the_arm_goes_on():
     """The planner's budget runs out: the cycle commands nothing new (the previous
     trajectory goes on) and says why."""

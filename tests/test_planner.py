@@ -97,6 +97,14 @@ def test_a_plan_stops_at_its_budget_of_checks_and_says_so(slab_problem):
     assert tight.checks < free.checks and tight.iters <= 2
 
 
+def test_a_plan_stops_at_its_wall_time_cap_and_says_so(slab_problem):
+    """A wall-time cap already passed when the search starts (the measured clock's cap on
+    a slow machine) ends the plan unsolved and capped; the search needs the tree here."""
+    scene, *_, goal, _ = slab_problem
+    late = SeededPlanner(scene, UR5, rng=7, max_time_s=0.0).plan(UR5.home, goal)
+    assert late.path is None and late.capped
+
+
 def test_start_or_goal_in_collision_fails_fast(slab_problem):
     scene, *_, goal, _ = slab_problem
     bad = UR5.home.copy()

@@ -55,9 +55,14 @@ class ControllerConfig:
     grasp_check: str = "shape"
     #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
     seeding: bool = True
-    #: Wall-time cap (s) of one motion plan: a safety net only; the planner's iteration and
-    #: check caps bind first, so results do not depend on the machine's speed.
+    #: Wall-time cap (s) of one motion plan under the budget clock: a safety net only; the
+    #: planner's iteration and check caps bind first, so results do not depend on the
+    #: machine's speed.
     plan_time_s: float = 5.0
+    #: Wall-time cap (s) of one motion plan under the measured clock, where a cycle costs
+    #: its wall time as on a robot: a plan that runs out ends ``plan_unfinished`` and the
+    #: arm goes on with its previous trajectory.
+    measured_plan_s: float = 0.015
     #: The planner's budget per cycle: configurations one plan checks at most, a
     #: deterministic bound on its time (0: no cap). Where it runs out, the cycle's status is
     #: ``plan_unfinished`` and the arm goes on with its previous trajectory.

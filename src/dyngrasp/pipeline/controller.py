@@ -292,7 +292,7 @@ class DynamicGraspController:
             robot,
             rng=self.rng,
             seeding=self.cfg.seeding,
-            max_time_s=self.cfg.plan_time_s,
+            max_time_s=self._plan_wall_cap_s(),
             max_checks=self.cfg.plan_checks,
         )
         # Compile (or load from numba's cache) the numerical IK and, for waypoints
@@ -305,6 +305,14 @@ class DynamicGraspController:
         if self.cfg.execution == "waypoints":
             states = np.stack([robot.home, robot.home + 0.1])
             iptp_durations(states, robot.max_velocity, robot.max_acceleration, robot.home * 0)
+
+    def _plan_wall_cap_s(self) -> float:
+        """The planner's wall-time cap (s): :attr:`ControllerConfig.plan_time_s` under the
+        budget clock, also at most :attr:`ControllerConfig.measured_plan_s` under the
+        measured one."""
+        if self.clock.mode == "measured":
+            return min(self.cfg.plan_time_s, self.cfg.measured_plan_s)
+        return self.cfg.plan_time_s
 
     # ------------------------------------------------------------------ perception
     def observe(self, t: float, pose: Pose | None) -> None:
