@@ -41,7 +41,7 @@ from dyngrasp.pipeline.config import (
     ControllerConfig,
 )
 from dyngrasp.pipeline.rankers import MERGES
-from dyngrasp.planning.waypoint_execution import CHOMP_STATES
+from dyngrasp.planning import CHOMP_STATES
 
 #: Task layouts (the ``task_layout`` option): "all-around", the paper's text; "original",
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).

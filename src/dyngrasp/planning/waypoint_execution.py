@@ -30,8 +30,8 @@ modelled here:
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from dyngrasp.planning import CHOMP_STATES
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
 #: MoveIt's time parameterisation: at most this many passes, each segment growing by at
@@ -39,8 +39,6 @@ from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 IPTP_MAX_ITERATIONS = 100
 IPTP_MAX_TIME_CHANGE_S = 0.01
 IPTP_GROWTH = 1.01
-#: States per plan of CHOMP through MoveIt in the original (its 3 s trajectory every 0.03 s).
-CHOMP_STATES = 101
 
 
 def ompl_states(path: np.ndarray, segment_rad: float) -> np.ndarray:
@@ -75,21 +73,6 @@ def chomp_states(path: np.ndarray, states: int = CHOMP_STATES) -> np.ndarray:
     return np.stack([np.interp(s, cum, path[:, j]) for j in range(path.shape[1])], axis=1)
 
 
-@njit(cache=True)
-def _grown(dq1: float, dq2: float, dt1: float, dt2: float, a_max: float, second: bool) -> float:
-    """The first (``second`` False) or second segment's duration grown by
-    :data:`IPTP_GROWTH` until the acceleration at their joint is within ``a_max``."""
-    for _ in range(10_000):
-        a = 2.0 * (dq2 / dt2 - dq1 / dt1) / (dt1 + dt2)
-        if abs(a) <= a_max:
-            break
-        if second:
-            dt2 *= IPTP_GROWTH
-        else:
-            dt1 *= IPTP_GROWTH
-    return dt2 if second else dt1
-
-
 def iptp_durations(
     states: np.ndarray,
     max_velocity: np.ndarray,
@@ -99,7 +82,9 @@ def iptp_durations(
     """Segment durations (s) MoveIt's iterative parabolic time parameterisation gives the
     waypoints ``states`` (K, dof) within the joint limits (rad/s, rad/s^2), starting at
     ``start_velocity`` (rad/s; None: at rest) and ending at rest. Compiled
-    (:func:`_iptp`)."""
+    (:func:`dyngrasp.planning.iptp_compiled.iptp_passes`)."""
+    from dyngrasp.planning.iptp_compiled import iptp_passes
+
     q = np.ascontiguousarray(states, dtype=float)
     if len(q) < 2:
         return np.zeros(0)
@@ -110,44 +95,7 @@ def iptp_durations(
     v0 = np.ascontiguousarray(start_velocity if given else np.zeros(q.shape[1]), dtype=float)
     # contiguous float arrays throughout: numba compiles one kernel per argument layout
     a_max = np.ascontiguousarray(max_acceleration, dtype=float)
-    return _iptp(np.ascontiguousarray(dq), np.ascontiguousarray(dt), a_max, v0, given)
-
-
-@njit(cache=True)
-def _iptp(dq, dt, max_acceleration, v0, given):
-    """The passes of :func:`iptp_durations` over the initial durations ``dt`` (K - 1,) of
-    the segments ``dq`` (K - 1, dof), in place; returns ``dt``."""
-    n = dq.shape[0] + 1
-    for _ in range(IPTP_MAX_ITERATIONS):
-        updates = 0
-        for backwards in (False, True):
-            for j in range(dq.shape[1]):
-                a_max = max_acceleration[j]
-                for count in range(n):
-                    i = n - 1 - count if backwards else count
-                    if i == 0:
-                        d1, d2, t1, t2 = 0.0, dq[0, j], dt[0], dt[0]
-                    elif i < n - 1:
-                        d1, d2, t1, t2 = dq[i - 1, j], dq[i, j], dt[i - 1], dt[i]
-                    else:
-                        d1, d2, t1, t2 = dq[i - 1, j], 0.0, dt[i - 1], dt[i - 1]
-                    v1 = d1 / t1
-                    if i == 0 and given:
-                        v1 = v0[j]
-                    a = 2.0 * (d2 / t2 - v1) / (t1 + t2)
-                    if abs(a) <= a_max + 1e-9:
-                        continue
-                    if not backwards and i < n - 1:
-                        found = _grown(d1, d2, t1, t2, a_max, True)
-                        dt[i] = min(t2 + IPTP_MAX_TIME_CHANGE_S, found)
-                        updates += 1
-                    elif backwards and i > 0:
-                        found = _grown(d1, d2, t1, t2, a_max, False)
-                        dt[i - 1] = min(t1 + IPTP_MAX_TIME_CHANGE_S, found)
-                        updates += 1
-        if updates == 0:
-            break
-    return dt
+    return iptp_passes(np.ascontiguousarray(dq), np.ascontiguousarray(dt), a_max, v0, given)
 
 
 def stepped(t0: float, states: np.ndarray, durations: np.ndarray) -> JointTrajectory:
