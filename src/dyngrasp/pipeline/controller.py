@@ -304,7 +304,7 @@ class DynamicGraspController:
         nearest_solution(robot, robot.home[None], robot.home)
         if self.cfg.execution == "waypoints":
             states = np.stack([robot.home, robot.home + 0.1])
-            iptp_durations(states, robot.max_velocity, robot.max_acceleration, robot.home * 0)
+            iptp_durations(states, robot.max_velocity, robot.max_acceleration, np.zeros(robot.dof))
 
     def _plan_wall_cap_s(self) -> float:
         """The planner's wall-time cap (s): :attr:`ControllerConfig.plan_time_s` under the

@@ -188,8 +188,7 @@ def ur_ik(
     reference's value (default 0). Branches whose FK misses the target by more
     than ``pos_tol`` m or ``rot_tol`` rad (numerically degenerate) are dropped.
     """
-    q, keep = _ur_ik_rows(spec, _targets(targets), reference, pos_tol, rot_tol)
-    return [q[m][keep[m]] for m in range(q.shape[0])]
+    return _kept(*_ur_ik_rows(spec, _targets(targets), reference, pos_tol, rot_tol))
 
 
 def _ur_ik_rows(spec, t, reference, pos_tol=1e-6, rot_tol=1e-5) -> tuple[np.ndarray, np.ndarray]:
@@ -215,15 +214,11 @@ def _distinct_rows(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> np.nd
     return valid & ~np.triu(close, k=1).any(axis=1)
 
 
-def _distinct(q: np.ndarray, valid: np.ndarray, tol: float = 1e-4) -> list[np.ndarray]:
-    """Per target ``m``, the rows of ``q[m]`` that :func:`_distinct_rows` keeps."""
-    keep = _distinct_rows(q, valid, tol)
-    return [q[m][keep[m]] for m in range(q.shape[0])]
-
-
-def _nearest_first(q: np.ndarray, keep: np.ndarray, ref: np.ndarray) -> list[np.ndarray]:
-    """Per target ``m``, the rows of ``q[m]`` (M, K, dof) that ``keep[m]`` marks, nearest
-    ``ref`` (dof,) first (Euclidean; ties in row order)."""
+def _kept(q: np.ndarray, keep: np.ndarray, ref: np.ndarray | None = None) -> list[np.ndarray]:
+    """Per target ``m``, the rows of ``q[m]`` (M, K, dof) that ``keep[m]`` marks: in row
+    order, or nearest ``ref`` (dof,) first where given (Euclidean; ties in row order)."""
+    if ref is None:
+        return [q[m][keep[m]] for m in range(q.shape[0])]
     d = np.where(keep, np.linalg.norm(q - ref, axis=-1), np.inf)
     order = np.argsort(d, axis=1, kind="stable")
     counts = keep.sum(axis=1)
@@ -396,10 +391,7 @@ def solve_ik(
     seeds = None if seeds is None else np.asarray(seeds, float).reshape(-1, spec.dof)
     ref = None if seeds is None else seeds[0]
     if spec.ur_dh is not None:
-        q, keep = _ur_ik_rows(spec, t, ref)
-        if ref is None:
-            return [q[m][keep[m]] for m in range(len(q))]
-        return _nearest_first(q, keep, ref)
+        return _kept(*_ur_ik_rows(spec, t, ref), ref)
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng or 0)
     lo = np.where(spec.continuous, -np.pi, spec.lower)
     hi = np.where(spec.continuous, np.pi, spec.upper)
@@ -418,7 +410,6 @@ def solve_ik(
     else:
         rand = np.broadcast_to(random, (len(t), *random.shape))
         q, ok = dls_ik(spec, t, rand if given is None else np.concatenate([given, rand], 1))
-    if ref is None:
-        return _distinct(q, ok, tol=1e-3)
-    q = nearest_equivalent(spec, q, ref)
-    return _nearest_first(q, _distinct_rows(q, ok, tol=1e-3), ref)
+    if ref is not None:
+        q = nearest_equivalent(spec, q, ref)
+    return _kept(q, _distinct_rows(q, ok, tol=1e-3), ref)
