@@ -951,6 +951,33 @@ def test_waypoints_execution_plays_chomp_states_when_asked():
     np.testing.assert_allclose(cmd.trajectory.positions, played.positions)
 
 
+@pytest.mark.parametrize("planner", ["ompl", "chomp"])
+def test_waypoints_of_the_original_planner_are_the_robots_own(planner):
+    """With ``waypoint_planner`` original the states played are those of the planner the
+    robot's original ran (its ``original.planner``), the same as naming it."""
+    from dataclasses import replace as replace_spec
+
+    robot = replace_spec(UR5, original=replace_spec(UR5.original, planner=planner))
+    played = []
+    for name in ("original", planner):
+        cfg = ControllerConfig(execution="waypoints", waypoint_planner=name)
+        ctrl = DynamicGraspController(
+            robot,
+            grasp_set(robot, [top_grasp()]),
+            make_predictor("none"),
+            FakeChecker(robot),
+            "cube",
+            CUBE_BOTTOM_Z,
+            seed=0,
+            config=cfg,
+        )
+        ctrl.observe(0.0, Pose(CUBE_AT))
+        cmd = ctrl.cycle(_at_home(0.0))
+        assert cmd.status is Status.TRACKING
+        played.append(cmd.trajectory.positions)
+    np.testing.assert_array_equal(played[0], played[1])
+
+
 # ---------------------------------------------------------------------- no physics engine
 def test_the_controller_runs_without_pybullet():
     """In a fresh interpreter, importing the controller and running cycles over the fake

@@ -87,15 +87,16 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
 
 # ---------------------------------------------------------------------- arm limits
 @pytest.mark.parametrize(
-    ("robot", "velocity", "tol"),
-    [("ur5", [0.315] * 3 + [0.32] * 3, 0.1), ("mico", [0.35] * 6, 0.03)],
+    ("robot", "velocity", "tol", "planner"),
+    [("ur5", [0.315] * 3 + [0.32] * 3, 0.1, "ompl"), ("mico", [0.35] * 6, 0.03, "chomp")],
 )
-def test_original_arm_limits(robot, velocity, tol):
+def test_original_arm_limits(robot, velocity, tol, planner):
     spec = get_robot(robot)
     moving = spec.moving_at("original")
     np.testing.assert_allclose(moving.max_velocity, velocity)
     np.testing.assert_allclose(moving.max_acceleration, 1.0)
     assert moving.original.cangrasp_joint_tol_rad == tol
+    assert moving.original.planner == planner
     assert spec.moving_at("rated") is spec
     assert np.all(spec.max_velocity > moving.max_velocity)  # the spec itself unchanged
 

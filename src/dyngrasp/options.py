@@ -394,8 +394,8 @@ OPTIONS: tuple[Option, ...] = (
         str,
         ControllerConfig.waypoint_planner,
         "under execution waypoints, whose waypoints are played: ompl, the path's vertices "
-        "interpolated as OMPL did (the original's Table I scripts), or chomp, CHOMP's "
-        f"{CHOMP_STATES} states per plan (the original's per-scenario Mico scripts)",
+        f"interpolated as OMPL did, chomp, CHOMP's {CHOMP_STATES} states per plan, or "
+        "original, the planner of the robot's original Table I (UR5 ompl, Mico chomp)",
         choices=WAYPOINT_PLANNERS,
         controller=True,
     ),
@@ -510,6 +510,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "pick_cost": "both",
         "final_approach": "joint-linear",
         "execution": "waypoints",
+        "waypoint_planner": "original",
         "rm_merge": "halves",
         "kf_tuning": "original",
         "ablation_base": "reach",

@@ -18,7 +18,7 @@ FINAL_APPROACHES = ("follow", "joint-linear")
 #: How planned motions are executed (:attr:`ControllerConfig.execution`).
 EXECUTIONS = ("timed", "waypoints")
 #: Whose waypoints ``waypoints`` execution plays (:attr:`ControllerConfig.waypoint_planner`).
-WAYPOINT_PLANNERS = ("ompl", "chomp")
+WAYPOINT_PLANNERS = ("ompl", "chomp", "original")
 #: What PICKGRASP checks the open hand at the grasp against (:attr:`ControllerConfig.grasp_check`).
 GRASP_CHECKS = ("shape", "stand-in", "none")
 
@@ -132,8 +132,10 @@ class ControllerConfig:
     #: the joint-linear approach's first target, the pre-grasp IK, commanded at once.
     execution: str = "timed"
     #: Under ``waypoints`` execution, the planner whose waypoints are played: "ompl", the
-    #: path's vertices interpolated as OMPL did (the original's Table I scripts); "chomp",
-    #: CHOMP's fixed number of states per plan (the original's per-scenario Mico scripts).
+    #: path's vertices interpolated as OMPL did; "chomp", CHOMP's fixed number of states
+    #: per plan; "original", the one the robot's original Table I ran
+    #: (:attr:`~dyngrasp.robots.spec.OriginalExecution.planner`: OMPL for the UR5, CHOMP
+    #: for the Mico).
     waypoint_planner: str = WAYPOINT_PLANNERS[0]
 
 

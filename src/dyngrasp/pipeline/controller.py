@@ -683,7 +683,10 @@ class DynamicGraspController:
                 f"execution waypoints needs {self.robot.name}'s original planner, which only "
                 "the UR5 and the Mico have: use execution timed"
             )
-        if self.cfg.waypoint_planner == "chomp":
+        planner = self.cfg.waypoint_planner
+        if planner == "original":
+            planner = original.planner
+        if planner == "chomp":
             states = chomp_states(path)
         else:
             states = ompl_states(path, original.plan_segment_rad)

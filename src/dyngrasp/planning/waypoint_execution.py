@@ -9,7 +9,7 @@ modelled here:
    states in proportion to its length; ``segment`` is 0.01 of the joint space's extent
    (the sum of the joints' ranges; 2 pi for a continuous joint) and lengths are L1 joint
    distances. A short replan is therefore one straight segment. CHOMP, which the
-   original's per-scenario Mico scripts launched instead, returned a fixed
+   original's Mico ran (:attr:`~dyngrasp.robots.spec.OriginalExecution.planner`), returned a fixed
    :data:`CHOMP_STATES` states per plan whatever its length (:func:`chomp_states`), so a
    short replan became many tiny segments, most of them shorter than a physics step.
 2. **Timing** (:func:`iptp_durations`). MoveIt's iterative parabolic time

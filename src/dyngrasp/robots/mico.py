@@ -76,14 +76,17 @@ MAX_VELOCITY = np.deg2rad([36.0, 36.0, 36.0, 48.0, 48.0, 48.0])
 MAX_ACCELERATION = np.array([2.5, 2.5, 2.5, 3.5, 3.5, 3.5])
 #: How the original system moved the Mico: MoveIt's limit of 0.35 rad/s on every joint
 #: (kinova-ros m1n6s200), scaling 1, about 1 rad/s^2; its CANGRASP's joint test took
-#: every joint within 0.03 rad of the planned pre-grasp IK (REFERENCE.md). Its planner,
-#: OMPL through MoveIt, interpolated paths to one state per 0.01 of the joint space's
+#: every joint within 0.03 rad of the planned pre-grasp IK (REFERENCE.md). Its Table I
+#: played CHOMP's waypoints: its Mico controller seeds a plan only under CHOMP or STOMP,
+#: and the paper's seeding ablation loses in all seven Mico columns (docs/protocols.md).
+#: OMPL through MoveIt interpolated paths to one state per 0.01 of the joint space's
 #: extent (a continuous joint's range is 2 pi there).
 ORIGINAL = OriginalExecution(
     max_velocity=np.full(6, 0.35),
     max_acceleration=np.full(6, 1.0),
     cangrasp_joint_tol_rad=0.03,
     plan_segment_rad=0.01 * float(np.sum(np.where(CONTINUOUS, 2 * PI, UPPER - LOWER))),
+    planner="chomp",
 )
 MAX_EFFORT = np.array([30.5, 30.5, 30.5, 6.8, 6.8, 6.8])
 MASSES = (0.468, 0.748, 0.860, 0.606, 0.426, 0.426, 0.08)

@@ -33,14 +33,16 @@ class OriginalExecution:
     """How the original system (ROS + MoveIt, ``REFERENCE.md``) executed this arm's
     motions: the joint velocity (rad/s) and acceleration (rad/s^2) its trajectories were
     timed with, the joint tolerance (rad) of its CANGRASP's joint-space test (every arm
-    joint this close to the planned pre-grasp IK), and the spacing (rad of L1 joint
-    distance) of the waypoints its planner interpolated paths to, 0.01 of the joint
-    space's extent (:mod:`dyngrasp.planning.waypoint_execution`)."""
+    joint this close to the planned pre-grasp IK), the spacing (rad of L1 joint
+    distance) of the waypoints OMPL interpolated its paths to, 0.01 of the joint space's
+    extent, and the planner whose waypoints its Table I played, ``"ompl"`` or
+    ``"chomp"`` (:mod:`dyngrasp.planning.waypoint_execution`)."""
 
     max_velocity: np.ndarray
     max_acceleration: np.ndarray
     cangrasp_joint_tol_rad: float
     plan_segment_rad: float
+    planner: str
 
 
 @dataclass(eq=False)

@@ -83,13 +83,14 @@ MAX_ACCELERATION = np.array([8.0, 8.0, 8.0, 12.0, 12.0, 12.0])
 #: acceleration scaling 0.1 (0.315-0.32 rad/s), its joint limits gave no acceleration, so
 #: the time parameterisation's default of about 1 rad/s^2 applied; its CANGRASP's joint
 #: test took every joint within 0.1 rad of the planned pre-grasp IK (REFERENCE.md). Its
-#: planner, OMPL through MoveIt, interpolated paths to one state per 0.01 of the joint
-#: space's extent (the sum of the joints' ranges).
+#: Table I ran OMPL through MoveIt, which interpolated paths to one state per 0.01 of the
+#: joint space's extent (the sum of the joints' ranges).
 ORIGINAL = OriginalExecution(
     max_velocity=0.1 * MAX_VELOCITY,
     max_acceleration=np.full(6, 1.0),
     cangrasp_joint_tol_rad=0.1,
     plan_segment_rad=0.01 * float(np.sum(UPPER - LOWER)),
+    planner="ompl",
 )
 MAX_EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 HOME = np.array([0.0, -1.15, 0.9, -0.66, 0.0, 0.0])
