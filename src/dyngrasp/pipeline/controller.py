@@ -661,7 +661,7 @@ class DynamicGraspController:
             traj = self._timed(t_apply, result.path, v0)
             t_part = self._lap("retime", t_part)
             status = Status.TRACKING
-            if not self._trajectory_free(traj) or not self._rest_free(traj):
+            if not self._run_free(traj):
                 traj, status = None, Status.PATH_BLOCKED
             self._lap("check", t_part)
         self.stats.plan_ms.append(1e3 * (time.perf_counter() - t_plan))
@@ -693,17 +693,34 @@ class DynamicGraspController:
         limits = (self.robot.max_velocity, self.robot.max_acceleration)
         return stepped(t0, states, iptp_durations(states, *limits, v0))
 
-    def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
-        """Is the arm, resting at the trajectory's end for ``rest_s`` (default
-        ``hold_check_s``) after it, clear of the target moving on (checked every
-        ``waypoint_dt_s``)?"""
+    def _rest_rows(
+        self, traj: JointTrajectory, rest_s: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The configurations (N, dof) and absolute times (N,) s at which the arm resting
+        at the trajectory's end for ``rest_s`` (default ``hold_check_s``) after it is
+        checked: every ``waypoint_dt_s``; none when ``rest_s`` is 0."""
         rest_s = self.cfg.hold_check_s if rest_s is None else rest_s
         if rest_s <= 0:
-            return True
-        q_end = traj.positions[-1]
+            return np.empty((0, self.robot.dof)), np.empty(0)
         n = max(1, int(np.ceil(rest_s / self.cfg.waypoint_dt_s)))
         times = traj.end_time + np.linspace(0.0, rest_s, n + 1)[1:]
-        return bool(self._free_moving(np.tile(q_end, (n, 1)), times).all())
+        return np.tile(traj.positions[-1], (n, 1)), times
+
+    def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
+        """Is the arm, resting at the trajectory's end for ``rest_s`` (default
+        ``hold_check_s``) after it, clear of the target moving on (:meth:`_rest_rows`)?"""
+        q, times = self._rest_rows(traj, rest_s)
+        return not len(q) or bool(self._free_moving(q, times).all())
+
+    def _run_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
+        """Is the timed trajectory (:meth:`_trajectory_rows`), then the arm resting at its
+        end for ``rest_s`` (:meth:`_rest_rows`), clear of the moving target and pad? One
+        check of both."""
+        q, times = self._trajectory_rows(traj)
+        q_rest, t_rest = self._rest_rows(traj, rest_s)
+        return bool(
+            self._free_moving(np.vstack([q, q_rest]), np.concatenate([times, t_rest])).all()
+        )
 
     def _guard(self, arm: ArmState) -> JointTrajectory | None:
         """A retreat when the cycle leaves the arm on its previous trajectory and that
@@ -722,8 +739,9 @@ class DynamicGraspController:
         rest = self.trajectory
         times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
         if len(times):
-            q = rest.positions_at(times)
-            clear = self._free_moving(q, times).all() and self._rest_free(rest, cfg.guard_s)
+            q_rest, t_rest = self._rest_rows(rest, cfg.guard_s)
+            q = np.vstack([rest.positions_at(times), q_rest])
+            clear = bool(self._free_moving(q, np.concatenate([times, t_rest])).all())
         else:
             clear = self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
         if clear:
@@ -753,7 +771,7 @@ class DynamicGraspController:
                 if path is None:
                     break
             traj = retime_path(t_apply, path, v0, self.robot, scene=self.scene)
-            if self._trajectory_free(traj) and self._rest_free(traj, cfg.guard_s):
+            if self._run_free(traj, cfg.guard_s):
                 found = traj
                 break
         self.clock.charge("plan", time.perf_counter() - t_check)
@@ -767,12 +785,20 @@ class DynamicGraspController:
         and pad placed where the predictor expects them at that configuration's time
         (``ignore_target``: the fingers are meant to touch it, as in the final approach).
         """
+        q, times = self._trajectory_rows(traj)
+        return bool(self._free_moving(q, times, ignore_target).all())
+
+    @staticmethod
+    def _trajectory_rows(traj: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+        """The configurations (N, dof) of the timed trajectory checked against the moving
+        target, at most ``EDGE_STEP_RAD`` apart, its last included, and their absolute
+        times (N,) s."""
         q = traj.positions
         step = np.max(np.abs(np.diff(q, axis=0)), axis=1)
         travelled = np.concatenate([[0.0], np.cumsum(step)])
         marks = np.unique(np.searchsorted(travelled, np.arange(0.0, travelled[-1], EDGE_STEP_RAD)))
         marks = np.append(marks, len(q) - 1)
-        return bool(self._free_moving(q[marks], traj.t0 + marks * traj.dt, ignore_target).all())
+        return q[marks], traj.t0 + marks * traj.dt
 
     # ------------------------------------------------------------------ grasping
     def _can_grasp(self, arm: ArmState) -> bool:
