@@ -716,11 +716,13 @@ class DynamicGraspController:
         """Is the timed trajectory (:meth:`_trajectory_rows`), then the arm resting at its
         end for ``rest_s`` (:meth:`_rest_rows`), clear of the moving target and pad? One
         check of both."""
-        q, times = self._trajectory_rows(traj)
-        q_rest, t_rest = self._rest_rows(traj, rest_s)
-        return bool(
-            self._free_moving(np.vstack([q, q_rest]), np.concatenate([times, t_rest])).all()
-        )
+        return self._rows_free(self._trajectory_rows(traj), self._rest_rows(traj, rest_s))
+
+    def _rows_free(self, *rows: tuple[np.ndarray, np.ndarray]) -> bool:
+        """Are all the configurations of ``rows`` (pairs of configurations (N, dof) and
+        absolute times (N,) s) clear of the moving target and pad, in one check?"""
+        q = np.vstack([r[0] for r in rows])
+        return bool(self._free_moving(q, np.concatenate([r[1] for r in rows])).all())
 
     def _guard(self, arm: ArmState) -> JointTrajectory | None:
         """A retreat when the cycle leaves the arm on its previous trajectory and that
@@ -739,9 +741,8 @@ class DynamicGraspController:
         rest = self.trajectory
         times = np.arange(t_apply, max(t_apply, rest.end_time), cfg.waypoint_dt_s)
         if len(times):
-            q_rest, t_rest = self._rest_rows(rest, cfg.guard_s)
-            q = np.vstack([rest.positions_at(times), q_rest])
-            clear = bool(self._free_moving(q, np.concatenate([times, t_rest])).all())
+            running = (rest.positions_at(times), times)
+            clear = self._rows_free(running, self._rest_rows(rest, cfg.guard_s))
         else:
             clear = self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
         if clear:
