@@ -11,7 +11,11 @@ success. With ``--profile N`` the cycles (only they) also run under cProfile, an
 functions of most cumulative time print.
 
 Usage: python benchmarks/cycle_profile.py [--robot ur5,mico] [--method rm,rm+]
-       [--scenario all] [--tasks 2] [--protocol dyngrasp] [--profile 0] [--json]
+       [--scenario all] [--tasks 2] [--protocol dyngrasp] [--clock PROTOCOL'S]
+       [--profile 0] [--json]
+
+``--clock measured`` runs the trials on the measured clock (the controller's own wall
+time, as a robot's loop; its motion plans capped in wall time) instead of the protocol's.
 """
 
 from __future__ import annotations
@@ -28,8 +32,9 @@ import numpy as np
 from dyngrasp.bench.paper import SCENARIOS
 from dyngrasp.motions.sampling import sample_task
 from dyngrasp.objects.registry import object_names
-from dyngrasp.options import preset, trial_values
+from dyngrasp.options import trial_values, with_protocol
 from dyngrasp.pipeline import controller as ctl
+from dyngrasp.pipeline.clock import CLOCK_MODES
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
 
 #: Cycle wall times (ms) counted as over budget.
@@ -101,13 +106,15 @@ def main() -> None:
     ap.add_argument("--scenario", default="all")
     ap.add_argument("--tasks", type=int, default=2, help="trials per robot, scenario, method")
     ap.add_argument("--protocol", default="dyngrasp")
+    ap.add_argument("--clock", choices=CLOCK_MODES, help="default: the protocol's")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--profile", type=int, default=0, help="print the N top functions")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     scenarios = SCENARIOS if a.scenario == "all" else tuple(a.scenario.split(","))
     objects = object_names()
-    values = trial_values(preset(a.protocol))
+    given = {"protocol": a.protocol} | ({"clock": a.clock} if a.clock else {})
+    values = trial_values(with_protocol(given))
     profiler = cProfile.Profile() if a.profile else None
     success: dict[tuple[str, str], list[bool]] = defaultdict(list)
     with CycleTap(profiler) as tap:
