@@ -55,13 +55,16 @@ FAR = (3.0, 0.0, 0.0)
 """A grasp this far (m, object frame) from the object's centre: out of the UR5's reach."""
 
 
-def _fake_controller(grasps, scene=None, predictor="none", **kw) -> DynamicGraspController:
-    """A controller of the UR5 over ``scene`` (default: everything free)."""
+def _fake_controller(
+    grasps, scene=None, predictor="none", robot=UR5, **kw
+) -> DynamicGraspController:
+    """A controller of ``robot`` (default the UR5) over ``scene`` (default: everything
+    free)."""
     return DynamicGraspController(
-        UR5,
+        robot,
         grasps,
         make_predictor(predictor),
-        scene if scene is not None else FakeChecker(UR5),
+        scene if scene is not None else FakeChecker(robot),
         "cube",
         CUBE_BOTTOM_Z,
         seed=0,
@@ -919,16 +922,7 @@ def test_waypoints_execution_plays_the_planned_path_as_the_original():
     np.testing.assert_allclose(cmd.trajectory.positions, played.positions)
     np.testing.assert_allclose(cmd.trajectory.goal, path[-1])
     bare = replace_spec(UR5, original=None)
-    other = DynamicGraspController(
-        bare,
-        grasp_set(bare, [top_grasp()]),
-        make_predictor("none"),
-        FakeChecker(bare),
-        "cube",
-        CUBE_BOTTOM_Z,
-        seed=0,
-        config=cfg,
-    )
+    other = _fake_controller(grasp_set(bare, [top_grasp()]), robot=bare, config=cfg)
     other.observe(0.0, Pose(CUBE_AT))
     with pytest.raises(DyngraspError, match="execution waypoints needs"):
         other.cycle(_at_home(0.0))
@@ -961,16 +955,7 @@ def test_waypoints_of_the_original_planner_are_the_robots_own(planner):
     played = []
     for name in ("original", planner):
         cfg = ControllerConfig(execution="waypoints", waypoint_planner=name)
-        ctrl = DynamicGraspController(
-            robot,
-            grasp_set(robot, [top_grasp()]),
-            make_predictor("none"),
-            FakeChecker(robot),
-            "cube",
-            CUBE_BOTTOM_Z,
-            seed=0,
-            config=cfg,
-        )
+        ctrl = _fake_controller(grasp_set(robot, [top_grasp()]), robot=robot, config=cfg)
         ctrl.observe(0.0, Pose(CUBE_AT))
         cmd = ctrl.cycle(_at_home(0.0))
         assert cmd.status is Status.TRACKING

@@ -706,12 +706,6 @@ class DynamicGraspController:
         times = traj.end_time + np.linspace(0.0, rest_s, n + 1)[1:]
         return np.tile(traj.positions[-1], (n, 1)), times
 
-    def _rest_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
-        """Is the arm, resting at the trajectory's end for ``rest_s`` (default
-        ``hold_check_s``) after it, clear of the target moving on (:meth:`_rest_rows`)?"""
-        q, times = self._rest_rows(traj, rest_s)
-        return not len(q) or bool(self._free_moving(q, times).all())
-
     def _run_free(self, traj: JointTrajectory, rest_s: float | None = None) -> bool:
         """Is the timed trajectory (:meth:`_trajectory_rows`), then the arm resting at its
         end for ``rest_s`` (:meth:`_rest_rows`), clear of the moving target and pad? One
@@ -720,9 +714,10 @@ class DynamicGraspController:
 
     def _rows_free(self, *rows: tuple[np.ndarray, np.ndarray]) -> bool:
         """Are all the configurations of ``rows`` (pairs of configurations (N, dof) and
-        absolute times (N,) s) clear of the moving target and pad, in one check?"""
+        absolute times (N,) s) clear of the moving target and pad, in one check? True
+        when there are none."""
         q = np.vstack([r[0] for r in rows])
-        return bool(self._free_moving(q, np.concatenate([r[1] for r in rows])).all())
+        return not len(q) or bool(self._free_moving(q, np.concatenate([r[1] for r in rows])).all())
 
     def _guard(self, arm: ArmState) -> JointTrajectory | None:
         """A retreat when the cycle leaves the arm on its previous trajectory and that
@@ -744,7 +739,9 @@ class DynamicGraspController:
             running = (rest.positions_at(times), times)
             clear = self._rows_free(running, self._rest_rows(rest, cfg.guard_s))
         else:
-            clear = self._rest_free(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
+            clear = self._rows_free(
+                self._rest_rows(JointTrajectory.hold(rest.goal, t_apply), cfg.guard_s)
+            )
         if clear:
             self.clock.charge("check", time.perf_counter() - t_check)
             self._lap("check", t_check)
