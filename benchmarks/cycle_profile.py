@@ -6,9 +6,9 @@ Runs ``--tasks`` trials per (robot, scenario, method) in one process, one after 
 turn), and wraps :meth:`DynamicGraspController.cycle` to keep each cycle's wall time and
 its parts (:data:`~dyngrasp.pipeline.controller.CYCLE_PARTS`). Per (robot, method): the
 pooled p50, p99 and max of the full cycle (ms), each part's mean, p50 and p99, the number
-of cycles over 20 and 50 ms, the longest cycles with their parts, and the trials'
-success. With ``--profile N`` the cycles (only they) also run under cProfile, and the N
-functions of most cumulative time print.
+of cycles over 20 and 50 ms, the longest cycles with their parts and trials (scenario,
+object, task index), and the trials' success. With ``--profile N`` the cycles (only they)
+also run under cProfile, and the N functions of most cumulative time print.
 
 Usage: python benchmarks/cycle_profile.py [--robot ur5,mico] [--method rm,rm+]
        [--scenario all] [--tasks 2] [--protocol dyngrasp] [--clock PROTOCOL'S]
@@ -44,13 +44,16 @@ WORST = 3
 
 
 class CycleTap:
-    """Wraps ``DynamicGraspController.cycle``: the wall time (ms) and parts of every cycle
-    that planned, under the key set in :attr:`key`; optionally under a profiler."""
+    """Wraps ``DynamicGraspController.cycle``: the wall time (ms), parts and trial (the
+    label in :attr:`trial`) of every cycle that planned, under the key set in
+    :attr:`key`; optionally under a profiler."""
 
     def __init__(self, profiler: cProfile.Profile | None) -> None:
         self.key: tuple[str, str] = ("", "")
+        self.trial = ""
         self.cycles: dict[tuple[str, str], list[float]] = defaultdict(list)
         self.parts: dict[tuple[str, str], list[dict[str, float]]] = defaultdict(list)
+        self.trials: dict[tuple[str, str], list[str]] = defaultdict(list)
         self.profiler = profiler
         self._original = ctl.DynamicGraspController.cycle
 
@@ -69,6 +72,7 @@ class CycleTap:
                 if len(controller.stats.cycle_ms) > n:
                     tap.cycles[tap.key].append(controller.stats.cycle_ms[-1])
                     tap.parts[tap.key].append(controller.stats.cycle_parts_ms[-1])
+                    tap.trials[tap.key].append(tap.trial)
 
         ctl.DynamicGraspController.cycle = cycle
         return self
@@ -77,7 +81,7 @@ class CycleTap:
         ctl.DynamicGraspController.cycle = self._original
 
 
-def summary(cycles: list[float], parts: list[dict[str, float]]) -> dict:
+def summary(cycles: list[float], parts: list[dict[str, float]], trials: list[str]) -> dict:
     c = np.asarray(cycles)
     out = {
         "cycles": len(c),
@@ -93,7 +97,11 @@ def summary(cycles: list[float], parts: list[dict[str, float]]) -> dict:
     }
     worst = np.argsort(c)[::-1][:WORST]
     out["worst_cycles_ms"] = [
-        {"cycle_ms": round(float(c[i]), 2), **{k: round(v, 2) for k, v in parts[i].items() if v}}
+        {
+            "cycle_ms": round(float(c[i]), 2),
+            **{k: round(v, 2) for k, v in parts[i].items() if v},
+            "trial": trials[i],
+        }
         for i in worst
     ]
     return out
@@ -123,14 +131,16 @@ def main() -> None:
                 tap.key = (robot, method)
                 for scenario in scenarios:
                     for i in range(a.tasks):
-                        task = sample_task(robot, scenario, objects[i % len(objects)], i, a.seed)
+                        obj = objects[i % len(objects)]
+                        task = sample_task(robot, scenario, obj, i, a.seed)
+                        tap.trial = f"{scenario} {obj} {i}"
                         result = run_trial(task, TrialOptions(method=method, **values))
                         success[tap.key].append(bool(result.success))
     report = {
         f"{r} {m}": {
             "trials": len(success[(r, m)]),
             "success": int(sum(success[(r, m)])),
-            **summary(tap.cycles[(r, m)], tap.parts[(r, m)]),
+            **summary(tap.cycles[(r, m)], tap.parts[(r, m)], tap.trials[(r, m)]),
         }
         for (r, m) in tap.cycles
     }

@@ -1142,15 +1142,12 @@ def test_prediction_sources_count_who_answered_each_tracking_cycle():
 REST_TCP = make_transform(side_grasp()[:3, :3], np.array([0.5, -0.2, 0.2]))
 
 
-def _resting_controller(guard_s: float, scene):
+def _resting_controller(scene, config: ControllerConfig, clock: ComputeClock | None = None):
     """A controller whose arm rests at ``REST_TCP`` and whose only grasp is out of reach."""
     from dyngrasp.planning.trajectory import JointTrajectory
 
     ctrl = _fake_controller(
-        grasp_set(UR5, [top_grasp(FAR)]),
-        scene,
-        predictor="cv",
-        config=ControllerConfig(guard_s=guard_s),
+        grasp_set(UR5, [top_grasp(FAR)]), scene, predictor="cv", config=config, clock=clock
     )
     q = tcp_config(UR5, REST_TCP, UR5.home)
     ctrl.trajectory = JointTrajectory.hold(q)
@@ -1166,7 +1163,7 @@ def test_the_guard_retreats_the_resting_arm_from_the_target_s_way(guard_s):
     palm = REST_TCP[:3, 3] - 0.05 * REST_TCP[:3, 2]
     obj = _moving(palm + np.array([0.2, 0.0, 0.0]), (-0.15, 0.0, 0.0))
     scene = FakeChecker(UR5, target_radius=0.04, palm_m=0.05)
-    ctrl, q_rest = _resting_controller(guard_s, scene)
+    ctrl, q_rest = _resting_controller(scene, ControllerConfig(guard_s=guard_s))
     ctrl.observe(-0.2, obj(-0.2))
     ctrl.observe(0.0, obj(0.0))
     cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))
@@ -1188,12 +1185,28 @@ def test_the_guard_retreats_the_resting_arm_from_the_target_s_way(guard_s):
     assert ctrl.stats.statuses == {"retreating": 1}
 
 
+def test_the_measured_clock_ends_the_guard_s_search_at_its_plan_cap():
+    """On the measured clock the retreat search stops at ``measured_plan_s`` of wall time
+    as a plan does: with no time left it finds no retreat and the arm stays, where the
+    budget clock's search (the test above) retreats."""
+    palm = REST_TCP[:3, 3] - 0.05 * REST_TCP[:3, 2]
+    obj = _moving(palm + np.array([0.2, 0.0, 0.0]), (-0.15, 0.0, 0.0))
+    scene = FakeChecker(UR5, target_radius=0.04, palm_m=0.05)
+    config = ControllerConfig(guard_s=1.0, measured_plan_s=0.0)
+    ctrl, q_rest = _resting_controller(scene, config, ComputeClock("measured"))
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))
+    assert cmd.status is Status.NO_REACHABLE_GRASP and cmd.trajectory is None
+    np.testing.assert_array_equal(ctrl.trajectory.goal, q_rest)
+
+
 def test_the_guard_leaves_a_clear_rest_alone():
     """The object passes 30 cm above the resting hand: the guard checks and keeps it."""
     palm = REST_TCP[:3, 3] - 0.05 * REST_TCP[:3, 2]
     obj = _moving(palm + np.array([0.2, 0.0, 0.3]), (-0.15, 0.0, 0.0))
     scene = FakeChecker(UR5, target_radius=0.04, palm_m=0.05)
-    ctrl, q_rest = _resting_controller(1.0, scene)
+    ctrl, q_rest = _resting_controller(scene, ControllerConfig(guard_s=1.0))
     ctrl.observe(-0.2, obj(-0.2))
     ctrl.observe(0.0, obj(0.0))
     cmd = ctrl.cycle(ArmState(0.0, q_rest, np.zeros(UR5.dof)))

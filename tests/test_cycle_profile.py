@@ -28,7 +28,7 @@ def test_the_tap_keeps_every_timed_cycle_and_restores_the_controller(cycle_profi
     original = ctl.DynamicGraspController.cycle
     task = sample_task("ur5", "linear", "mustard_bottle", 0, 0)
     with cycle_profile.CycleTap(None) as tap:
-        tap.key = ("ur5", "rm")
+        tap.key, tap.trial = ("ur5", "rm"), "linear mustard_bottle 0"
         result = run_trial(task, TrialOptions(method="rm"))
     assert ctl.DynamicGraspController.cycle is original
     cycles = tap.cycles[("ur5", "rm")]
@@ -37,7 +37,9 @@ def test_the_tap_keeps_every_timed_cycle_and_restores_the_controller(cycle_profi
     assert max(cycles) == pytest.approx(result.cycle_ms_max)
     assert np.percentile(cycles, 50) == pytest.approx(result.cycle_ms_p50)
     assert np.percentile(cycles, 99) == pytest.approx(result.cycle_ms_p99)
-    s = cycle_profile.summary(cycles, tap.parts[("ur5", "rm")])
+    assert tap.trials[("ur5", "rm")] == ["linear mustard_bottle 0"] * len(cycles)
+    s = cycle_profile.summary(cycles, tap.parts[("ur5", "rm")], tap.trials[("ur5", "rm")])
     assert s["cycles"] == len(cycles) and s["max_ms"] == round(max(cycles), 2)
     assert s["worst_cycles_ms"][0]["cycle_ms"] == s["max_ms"]
+    assert s["worst_cycles_ms"][0]["trial"] == "linear mustard_bottle 0"
     assert set(s["parts_mean_p50_p99_ms"]) == set(ctl.CYCLE_PARTS)

@@ -1,3 +1,5 @@
+import time
+
 import numpy as np
 import pytest
 
@@ -103,6 +105,18 @@ def test_a_plan_stops_at_its_wall_time_cap_and_says_so(slab_problem):
     scene, *_, goal, _ = slab_problem
     late = SeededPlanner(scene, UR5, rng=7, max_time_s=0.0).plan(UR5.home, goal)
     assert late.path is None and late.capped
+
+
+def test_a_plan_stops_at_its_deadline_and_a_later_one_changes_nothing(slab_problem):
+    """``deadline`` (a ``perf_counter`` time) ends the search like the wall-time cap; one
+    the search does not reach leaves the plan draw for draw as without it."""
+    scene, *_, goal, _ = slab_problem
+    free = SeededPlanner(scene, UR5, rng=7).plan(UR5.home, goal)
+    later = SeededPlanner(scene, UR5, rng=7).plan(UR5.home, goal, deadline=time.perf_counter() + 60)
+    np.testing.assert_array_equal(later.path, free.path)
+    assert (later.iters, later.checks) == (free.iters, free.checks)
+    passed = SeededPlanner(scene, UR5, rng=7).plan(UR5.home, goal, deadline=time.perf_counter())
+    assert passed.path is None and passed.capped
 
 
 def test_start_or_goal_in_collision_fails_fast(slab_problem):

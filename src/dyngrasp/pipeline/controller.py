@@ -729,7 +729,9 @@ class DynamicGraspController:
         effect; the last resort is a planned motion home, the target placed where it is
         then. Each is timed from the arm's velocity then and checked like a tracking
         motion, its rest for ``guard_s`` included. A search for a retreat is charged as one
-        motion plan; the check alone, as a check (nothing on the budget clock)."""
+        motion plan; the check alone, as a check (nothing on the budget clock). Under the
+        measured clock the search stops at :attr:`ControllerConfig.measured_plan_s` of wall
+        time, as a motion plan does."""
         t_check = time.perf_counter()
         cfg = self.cfg
         t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
@@ -751,23 +753,27 @@ class DynamicGraspController:
         s = np.arange(1, RETREAT_WAYPOINTS + 1) / RETREAT_WAYPOINTS
         inward = -hand[:3, 3] * np.array([1.0, 1.0, 0.0])
         inward /= max(float(np.linalg.norm(inward)), 1e-9)
-        paths = []
-        for up_m, back_m, in_m in RETREATS_M:
-            shift = np.array([0.0, 0.0, up_m]) - back_m * hand[:3, 2] + in_m * inward
-            poses = np.repeat(hand[None], RETREAT_WAYPOINTS, axis=0)
-            poses[:, :3, 3] += s[:, None] * shift
-            qs = self._cartesian_ik(q0, poses)
-            if qs is not None:
-                paths.append(np.vstack([q0, qs]))
+        deadline = t_check + cfg.measured_plan_s if self.clock.mode == "measured" else None
         found = None
-        for path in [*paths, None]:
-            if path is None:  # the last resort
+        for retreat in [*RETREATS_M, None]:
+            if deadline is not None and time.perf_counter() >= deadline:
+                break
+            if retreat is None:  # the last resort
                 if joint_distance(q0, self.robot.home) < EDGE_STEP_RAD:
                     break
                 self._place_scene(self.pose_at(t_apply))
-                path = self.planner.plan(q0, self.robot.home).path
+                path = self.planner.plan(q0, self.robot.home, deadline=deadline).path
                 if path is None:
                     break
+            else:
+                up_m, back_m, in_m = retreat
+                shift = np.array([0.0, 0.0, up_m]) - back_m * hand[:3, 2] + in_m * inward
+                poses = np.repeat(hand[None], RETREAT_WAYPOINTS, axis=0)
+                poses[:, :3, 3] += s[:, None] * shift
+                qs = self._cartesian_ik(q0, poses)
+                if qs is None:
+                    continue
+                path = np.vstack([q0, qs])
             traj = retime_path(t_apply, path, v0, self.robot, scene=self.scene)
             if self._run_free(traj, cfg.guard_s):
                 found = traj

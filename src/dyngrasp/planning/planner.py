@@ -135,12 +135,19 @@ class SeededPlanner:
 
     # ------------------------------------------------------------------ entry point
     def plan(
-        self, start: np.ndarray, goal: np.ndarray, seed_path: np.ndarray | None = None
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        seed_path: np.ndarray | None = None,
+        deadline: float | None = None,
     ) -> PlanResult:
         """A collision-free path start (dof,) -> goal (dof,), seeded by ``seed_path``
         (K, dof), the previous plan, when seeding is on. Start and goal must be within the
-        joint limits and collision-free, else the plan fails at once."""
+        joint limits and collision-free, else the plan fails at once. The search stops at
+        ``max_time_s`` after the call or at ``deadline`` (``time.perf_counter()`` s),
+        whichever is first."""
         t0 = time.perf_counter()
+        stop = t0 + self.max_time_s if deadline is None else min(t0 + self.max_time_s, deadline)
         start = np.asarray(start, float)
         goal = np.asarray(goal, float)
         chk = EdgeChecker(self.scene, self.ignore_target, self.edge_step)
@@ -159,20 +166,20 @@ class SeededPlanner:
         for step in (self.edge_step, 0.5 * self.edge_step):
             chk.step_rad = step
             self._capped = False
-            path, used, it = self._search(chk, t0, start, goal, seed)
+            path, used, it = self._search(chk, stop, start, goal, seed)
             iters += it
             if path is None:
                 break
             n_short = self.shortcut_iters // 4 if used == "retarget" else self.shortcut_iters
             path = shortcut(path, chk, self.rng, n_short)
-            path, it = self._validated(chk, t0, path)
+            path, it = self._validated(chk, stop, path)
             iters += it
             if path is not None:
                 return PlanResult(path, used, iters, chk.checks, time.perf_counter() - t0)
         capped = self._capped
         return PlanResult(None, used, iters, chk.checks, time.perf_counter() - t0, capped)
 
-    def _validated(self, chk, t0, path) -> tuple[np.ndarray | None, int]:
+    def _validated(self, chk, stop, path) -> tuple[np.ndarray | None, int]:
         """``path`` with every edge free on a ``VALIDATE_REFINE`` times finer grid; an edge
         that is not is replaced by a detour planned at half the step and validated the same
         way. (None, iterations) if a detour is not found."""
@@ -185,7 +192,7 @@ class SeededPlanner:
             step = chk.step_rad
             chk.step_rad = 0.5 * step
             try:
-                sub, it = self._rrt_connect(chk, t0, a, b, [a], [b], [])
+                sub, it = self._rrt_connect(chk, stop, a, b, [a], [b], [])
                 iters += it
                 if sub is None:
                     return None, iters
@@ -200,17 +207,17 @@ class SeededPlanner:
             out.extend(sub[1:])
         return np.array(out), iters
 
-    def _search(self, chk, t0, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
+    def _search(self, chk, stop, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
         """(path, seeding used, iterations) before shortcutting."""
         if chk.edge_free(start, goal):
             return np.stack([start, goal]), "none", 0
         if seed is None:
-            path, iters = self._rrt_connect(chk, t0, start, goal, [start], [goal], [])
+            path, iters = self._rrt_connect(chk, stop, start, goal, [start], [goal], [])
             return path, "none", iters
-        return self._seeded(chk, t0, start, goal, seed)
+        return self._seeded(chk, stop, start, goal, seed)
 
     # ------------------------------------------------------------------ seeding
-    def _seeded(self, chk, t0, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
+    def _seeded(self, chk, stop, start, goal, seed) -> tuple[np.ndarray | None, str, int]:
         j = _nearest_segment(seed, start)
         middle = seed[j + 1 : -1]
         free_mid = chk.free(middle) if len(middle) else np.zeros(0, bool)
@@ -251,7 +258,7 @@ class SeededPlanner:
             nodes[k] for k in range(1, m + 2) if ok_node[k] and k not in prefix and k not in suffix
         ]
         path, iters = self._rrt_connect(
-            chk, t0, start, goal, list(nodes[prefix]), list(nodes[suffix]), targets, seed
+            chk, stop, start, goal, list(nodes[prefix]), list(nodes[suffix]), targets, seed
         )
         return path, "tree", iters
 
@@ -259,7 +266,7 @@ class SeededPlanner:
     def _rrt_connect(
         self,
         chk: EdgeChecker,
-        t0: float,
+        stop: float,
         start: np.ndarray,
         goal: np.ndarray,
         start_chain: list[np.ndarray],
@@ -269,8 +276,8 @@ class SeededPlanner:
     ) -> tuple[np.ndarray | None, int]:
         """Bidirectional RRT-Connect (compiled: :func:`dyngrasp.planning.compiled.rrt_connect`)
         from trees initialised as the chains (each a list of configurations joined by free
-        edges, rooted at start / goal); ``targets`` are sampled first, in order. Returns
-        (path or None, iterations)."""
+        edges, rooted at start / goal); ``targets`` are sampled first, in order; the search
+        stops at ``stop`` (``time.perf_counter()`` s). Returns (path or None, iterations)."""
         lo, hi = self._sampling_box(start, goal, seed)
         dof = len(start)
 
@@ -285,7 +292,7 @@ class SeededPlanner:
             stack(start_chain), stack(goal_chain), stack(targets),
             np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float),
             self.step, float(chk.step_rad), self.max_iters, checks_left,
-            t0 + self.max_time_s, self.rng, *chk.scene.kernel_args(chk.ignore_target),
+            stop, self.rng, *chk.scene.kernel_args(chk.ignore_target),
         )  # fmt: skip
         chk.count(int(checks))
         if not len(path):
