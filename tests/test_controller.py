@@ -146,6 +146,31 @@ def test_tracking_moves_to_the_pregrasp_at_the_predicted_pose():
         np.testing.assert_allclose(scene.pads[k], np.add(obj(t).position, below), atol=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("scene_pad", "predictor", "at_rest"),
+    [("object", "kf", False), ("original", "kf", True), ("original", "none", False)],
+)
+def test_the_scene_s_pad_is_under_the_object_or_at_rest_as_the_original_s(
+    scene_pad, predictor, at_rest
+):
+    """``scene_pad`` "original" keeps the planning scene's pad on the floor, under the
+    object laterally, while a Kalman filter predicts; otherwise the pad is under the
+    object however high the object rides."""
+    scene = FakeChecker(UR5)
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp()]),
+        scene,
+        predictor=predictor,
+        config=ControllerConfig(scene_pad=scene_pad),
+    )
+    raised = Pose((CUBE_AT[0], CUBE_AT[1], CUBE_AT[2] + 0.2))
+    ctrl._place_scene(raised)
+    want = np.add(raised.position, [0.0, 0.0, CUBE_BOTTOM_Z - PAD_HALF_HEIGHT_M])
+    if at_rest:
+        want[2] = PAD_HALF_HEIGHT_M
+    np.testing.assert_allclose(scene.pads[-1], want, atol=1e-12)
+
+
 def test_no_reachable_grasp_when_the_offered_grasps_are_out_of_reach():
     # grasp 1 is reachable but the ranker offers only grasp 0, 3 m from the object
     ctrl = _fake_controller(grasp_set(UR5, [top_grasp(FAR), top_grasp()]), ranker=FixedRanker([0]))

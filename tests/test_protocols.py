@@ -74,6 +74,7 @@ def test_controller_options_are_the_config_fields_with_their_defaults():
         "execution",
         "waypoint_planner",
         "grasp_check",
+        "scene_pad",
         "plan_checks",
         "lazy_plan_m",
     }

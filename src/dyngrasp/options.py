@@ -37,6 +37,7 @@ from dyngrasp.pipeline.config import (
     GRASP_CHECKS,
     PICK_COSTS,
     RANK_CHARGES,
+    SCENE_PADS,
     WAYPOINT_PLANNERS,
     ControllerConfig,
 )
@@ -367,6 +368,16 @@ OPTIONS: tuple[Option, ...] = (
         "its planning stand-in (boxes and cylinders containing it), or nothing (the "
         "original)",
         choices=GRASP_CHECKS,
+        controller=True,
+    ),
+    Option(
+        "scene_pad",
+        str,
+        ControllerConfig.scene_pad,
+        "where the planning scene puts the pad: under the predicted object, or as the "
+        "original code did (at its floor rest height while a Kalman filter predicts, "
+        "whatever height the z motion has raised it to)",
+        choices=SCENE_PADS,
         controller=True,
     ),
     Option(

@@ -21,6 +21,8 @@ EXECUTIONS = ("timed", "waypoints")
 WAYPOINT_PLANNERS = ("ompl", "chomp", "original")
 #: What PICKGRASP checks the open hand at the grasp against (:attr:`ControllerConfig.grasp_check`).
 GRASP_CHECKS = ("shape", "stand-in", "none")
+#: Where the planning scene puts the pad (:attr:`ControllerConfig.scene_pad`).
+SCENE_PADS = ("object", "original")
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,11 @@ class ControllerConfig:
     #: it, which refuse grasps whose palm reaches between the two); "none", not checked
     #: (the original solved the grasp IK without collision checking).
     grasp_check: str = "shape"
+    #: Where the planning scene puts the pad: "object", under the estimated or predicted
+    #: object; "original", the original code's: at its rest height on the floor while a
+    #: Kalman filter predicts (the pad under the object laterally only, however high the
+    #: z motion has raised it), under the object otherwise.
+    scene_pad: str = "object"
     #: Seed each plan with the previous cycle's path (off: the "No Traj. Seeding" ablation).
     seeding: bool = True
     #: Wall-time cap (s) of one motion plan under the budget clock: a safety net only; the
@@ -147,6 +154,7 @@ _CHOICES = {
     "execution": EXECUTIONS,
     "waypoint_planner": WAYPOINT_PLANNERS,
     "grasp_check": GRASP_CHECKS,
+    "scene_pad": SCENE_PADS,
 }
 
 

@@ -263,6 +263,8 @@ class DynamicGraspController:
         self.object_bottom_z = object_bottom_z
         self.cfg = config or ControllerConfig()
         self.clock = clock or ComputeClock()
+        self._pad_at_rest = self.cfg.scene_pad == "original" and predictor.source_name == "kf"
+        """Does the planning scene keep the pad at its rest height (:meth:`_pads`)?"""
         self.ranker = ranker or AllGrasps()
         self.rng = np.random.default_rng(seed)
         self._ik_warm: dict[tuple[int, bool], np.ndarray] = {}
@@ -389,9 +391,14 @@ class DynamicGraspController:
         self.scene.set_pad(self._pads(pose.position)[0])
 
     def _pads(self, positions: np.ndarray) -> np.ndarray:
-        """The pad centres (N, 3) (m) under the object at ``positions`` (N, 3) m."""
+        """The pad centres (N, 3) (m) under the object at ``positions`` (N, 3) m; at the
+        pad's rest height (its centre ``PAD_HALF_HEIGHT_M`` above the floor) where
+        :attr:`ControllerConfig.scene_pad` is "original" and a Kalman filter predicts."""
         pads = np.array(positions, float).reshape(-1, 3)
-        pads[:, 2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
+        if self._pad_at_rest:
+            pads[:, 2] = PAD_HALF_HEIGHT_M
+        else:
+            pads[:, 2] += self.object_bottom_z - PAD_HALF_HEIGHT_M
         return pads
 
     def _free_moving(self, q: np.ndarray, times: np.ndarray, ignore_target: bool = False):
