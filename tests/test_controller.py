@@ -146,6 +146,31 @@ def test_tracking_moves_to_the_pregrasp_at_the_predicted_pose():
         np.testing.assert_allclose(scene.pads[k], np.add(obj(t).position, below), atol=1e-9)
 
 
+def test_on_the_measured_clock_a_new_trajectory_carries_the_previous_one_on():
+    """The measured clock's command takes effect after the cycle's wall time, before the
+    plan's start (``arm.t`` + the plan's budget): its trajectory follows the previous one
+    from ``arm.t`` and then the plan, so the commanded positions never jump."""
+    from dyngrasp.planning.path_retime import retime_path
+
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp()]), predictor="cv", clock=ComputeClock("measured")
+    )
+    moving = retime_path(0.0, np.stack([UR5.home, UR5.home + 0.6]), np.zeros(UR5.dof), UR5)
+    ctrl.trajectory = moving
+    obj = _moving(CUBE_AT, (0.0, 0.03, 0.0))
+    ctrl.observe(0.0, obj(0.0))
+    ctrl.observe(0.2, obj(0.2))
+    q, v = moving.sample(0.2)
+    cmd = ctrl.cycle(ArmState(0.2, q, v))
+    traj = cmd.trajectory
+    assert cmd.status is Status.TRACKING and traj is ctrl.trajectory
+    assert cmd.compute_s < 0.14 and traj.t0 <= 0.2
+    early = traj.t0 + traj.dt * np.arange(int(0.14 / traj.dt))
+    np.testing.assert_allclose(traj.positions[: len(early)], moving.positions_at(early), atol=1e-12)
+    steps = np.abs(np.diff(traj.positions, axis=0)).max(axis=0)
+    assert np.all(steps <= UR5.max_velocity * traj.dt * 1.01)
+
+
 @pytest.mark.parametrize(
     ("scene_pad", "predictor", "at_rest"),
     [("object", "kf", False), ("original", "kf", True), ("original", "none", False)],
@@ -1083,6 +1108,27 @@ def test_tracking_aims_where_the_horizon_rule_says(horizon):
         # far from the pre-grasp: 2 s past the latest observation
         assert ctrl.arrival_s is None
         assert aimed_y(goals[0]) == pytest.approx(_object(goals[0][0] + 2.0).position[1], abs=0.005)
+
+
+@pytest.mark.parametrize(
+    ("hand_off_m", "now", "kept"),
+    [(0.0, 1.0, True), (0.05, 1.0, True), (0.2, 1.0, False), (0.0, 2.5, False)],
+)
+def test_an_intercept_aim_is_kept_while_the_hand_waits_near_its_pregrasp(hand_off_m, now, kept):
+    """The aimed time stays while it is ahead and the hand within ``near_m`` of the
+    pre-grasp, so that the object moves into the hand; otherwise it is the latest
+    arrival plus the lead."""
+    ctrl = _fake_controller(
+        grasp_set(UR5, [top_grasp()]), config=ControllerConfig(horizon="intercept")
+    )
+    hand = fk(UR5, UR5.home)
+    pre = hand.copy()
+    pre[0, 3] += hand_off_m
+    ctrl.planned_pregrasp = pre
+    ctrl.arrival_s, ctrl.aim_s = 1.8, 2.0
+    aim = ctrl._intercept_s(ArmState(now, UR5.home.copy(), np.zeros(UR5.dof)))
+    want = 2.0 if kept else max(now, 1.8) + ctrl.cfg.intercept_lead_s
+    assert aim == pytest.approx(want) and ctrl.aim_s == aim
 
 
 def test_cycle_parts_cover_the_cycle_and_only_the_parts_that_ran(approach):

@@ -136,6 +136,29 @@ def test_positions_at_gives_what_sample_gives_at_each_time(samples):
     np.testing.assert_array_equal(traj.positions_at(times), want)
 
 
+def test_a_trajectory_joined_early_carries_the_previous_one_on_until_its_start():
+    """``joined``: from ``t`` the previous trajectory's samples, then the later one's
+    from its start unchanged; the later one itself where ``t`` is not before it."""
+    robot = ROBOTS[0]
+    old = retime_path(0.0, np.stack([robot.home, robot.home + 0.8]), np.zeros(6), robot)
+    t_start = 0.3
+    q0, v0 = old.sample(t_start)
+    new = retime_path(t_start, np.stack([q0, robot.home - 0.5]), v0, robot)
+    joined = old.joined(new, 0.2)
+    assert joined.t0 <= 0.2 < joined.t0 + joined.dt and joined.dt == new.dt
+    times = np.arange(joined.t0, t_start, joined.dt)
+    np.testing.assert_allclose(
+        joined.positions_at(times), [old.sample(t)[0] for t in times], atol=1e-12
+    )
+    np.testing.assert_allclose(joined.velocities[: len(times)], [old.sample(t)[1] for t in times])
+    later = np.linspace(t_start, new.end_time + 0.2, 97)
+    np.testing.assert_allclose(joined.positions_at(later), new.positions_at(later), atol=1e-12)
+    # continuous: no step between consecutive commanded positions larger than the speed
+    steps = np.abs(np.diff(joined.positions, axis=0)).max(axis=0)
+    assert np.all(steps <= robot.max_velocity * joined.dt * 1.01)
+    assert old.joined(new, t_start) is new and old.joined(new, 0.5) is new
+
+
 def test_blended_path_evaluates_any_order_of_s_alike():
     """Arc lengths in order (a trajectory's samples, evaluated run by run) and the same
     arc lengths shuffled give the same positions and tangents, bit for bit."""

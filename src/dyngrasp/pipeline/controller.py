@@ -285,6 +285,8 @@ class DynamicGraspController:
         self.previous_path: np.ndarray | None = None
         self.arrival_s: float | None = None
         """When (s) the latest tracking trajectory reaches its pre-grasp ("intercept")."""
+        self.aim_s: float | None = None
+        """The time (s) the latest "intercept" cycle aimed at (:meth:`_intercept_s`)."""
         self._next_batch = 1
         """The ranking's batch the next capped search goes on from (``more_grasps``)."""
         self._planned_from: np.ndarray | None = None
@@ -340,7 +342,14 @@ class DynamicGraspController:
 
     # ------------------------------------------------------------------ the loop
     def cycle(self, arm: ArmState) -> Command:
-        """One iteration of Algorithm 1 at time ``arm.t``."""
+        """One iteration of Algorithm 1 at time ``arm.t``.
+
+        A new trajectory starts where the cycle expects it to take effect: ``arm.t`` plus
+        the charged computation, a motion plan at its budget. Under the measured clock the
+        command can take effect sooner (the cycle's own wall time); its trajectory then
+        carries the previous one on from ``arm.t`` to its start
+        (:meth:`~dyngrasp.planning.trajectory.JointTrajectory.joined`), so that the arm's
+        commands stay continuous."""
         if self.phase != "track":
             return Command(compute_s=0.0, status=Status.DONE)
         if not self.predictor.ready:
@@ -352,9 +361,15 @@ class DynamicGraspController:
         self.stats.num_cycles += 1
         can_grasp = self._can_grasp(arm)
         self._lap("predict", wall0)
+        previous = self.trajectory
         cmd = self._plan_final_approach(arm) if can_grasp else None
         if cmd is None:
             cmd = self._track(arm)
+        if cmd.trajectory is not None and self.clock.mode == "measured":
+            joined = previous.joined(cmd.trajectory, arm.t)
+            if self.trajectory is cmd.trajectory:
+                self.trajectory = joined
+            cmd = replace(cmd, trajectory=joined)
         self.stats.cycle_ms.append(1e3 * (time.perf_counter() - wall0))
         self.stats.cycle_parts_ms.append({k: 1e3 * v for k, v in self._parts.items()})
         key = cmd.status.value
@@ -367,6 +382,18 @@ class DynamicGraspController:
         trace.predicted_path = np.asarray(self.predictor.predict_many(horizons))
         return replace(cmd, trace=trace)
 
+    def _intercept_s(self, arm: ArmState) -> float:
+        """The time (s) whose predicted pose an "intercept" cycle aims at: the latest
+        motion's arrival plus ``intercept_lead_s`` (one step of the fixed-point iteration
+        t = T_arm(pose(t))); kept while it is still ahead and the hand is within
+        ``near_m`` of its pre-grasp, so that the object moves into the waiting hand
+        however often the cycles come."""
+        aim = self.aim_s
+        if aim is None or aim <= arm.t or self._pregrasp_m(arm) > self.cfg.near_m:
+            aim = max(arm.t, self.arrival_s) + self.cfg.intercept_lead_s
+        self.aim_s = aim
+        return aim
+
     def _lap(self, part: str, since: float) -> float:
         """Add the wall time since ``since`` (``time.perf_counter`` s) to this cycle's
         ``part``; returns now."""
@@ -374,11 +401,16 @@ class DynamicGraspController:
         self._parts[part] += now - since
         return now
 
-    def _horizon(self, arm: ArmState) -> float:
+    def _pregrasp_m(self, arm: ArmState) -> float:
+        """The TCP's distance (m) to the chosen grasp's planned pre-grasp (inf before one
+        is chosen)."""
         if self.planned_pregrasp is None:
-            return self.cfg.horizon_far_s
+            return float("inf")
         ee = fk(self.robot, arm.q)
-        d = float(np.linalg.norm(ee[:3, 3] - self.planned_pregrasp[:3, 3]))
+        return float(np.linalg.norm(ee[:3, 3] - self.planned_pregrasp[:3, 3]))
+
+    def _horizon(self, arm: ArmState) -> float:
+        d = self._pregrasp_m(arm)
         if d > self.cfg.far_m:
             return self.cfg.horizon_far_s
         if d > self.cfg.near_m:
@@ -417,7 +449,7 @@ class DynamicGraspController:
     def _track(self, arm: ArmState) -> Command:
         t_predict = time.perf_counter()
         if self.cfg.horizon == "intercept" and self.arrival_s is not None:
-            t_goal = max(arm.t, self.arrival_s) + self.cfg.intercept_lead_s
+            t_goal = self._intercept_s(arm)
         elif self.cfg.estimate_now:
             t_goal = arm.t + self._horizon(arm)
         else:

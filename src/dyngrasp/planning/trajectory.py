@@ -61,6 +61,23 @@ class JointTrajectory:
         q[s >= last] = self.positions[-1]
         return q
 
+    def joined(self, later: JointTrajectory, t: float) -> JointTrajectory:
+        """This trajectory from ``t`` (s) until ``later.t0``, then ``later``: ``later``
+        begun early with this one's samples (every ``later.dt``), so that a command of it
+        is continuous however soon after ``t`` it takes effect. ``later`` itself where
+        ``t`` is not before its start."""
+        k = int(np.ceil((later.t0 - t) / later.dt - 1e-9))
+        if k <= 0:
+            return later
+        times = later.t0 - later.dt * np.arange(k, 0, -1)
+        prefix = [self.sample(x) for x in times]
+        return JointTrajectory(
+            later.t0 - k * later.dt,
+            later.dt,
+            np.vstack([np.array([q for q, _ in prefix]), later.positions]),
+            np.vstack([np.array([v for _, v in prefix]), later.velocities]),
+        )
+
     def resting_end(self, t: float) -> int:
         """Which constant end :meth:`sample` gives at ``t``: -1 its first sample (``t`` at
         or before ``t0``), 1 its last at rest (at or after the end), 0 neither."""
