@@ -7,8 +7,11 @@ turn), and wraps :meth:`DynamicGraspController.cycle` to keep each cycle's wall 
 its parts (:data:`~dyngrasp.pipeline.controller.CYCLE_PARTS`). Per (robot, method): the
 pooled p50, p99 and max of the full cycle (ms), each part's mean, p50 and p99, the number
 of cycles over 20 and 50 ms, the longest cycles with their parts and trials (scenario,
-object, task index), and the trials' success. With ``--profile N`` the cycles (only they)
-also run under cProfile, and the N functions of most cumulative time print.
+object, task index), and the trials' success. Each cycle's CPU time (``thread_time``, ms)
+is kept beside its wall time: on a shared machine a cycle whose wall time is far above
+its CPU time waited for the core, which the cycle's own work does not explain. With
+``--profile N`` the cycles (only they) also run under cProfile, and the N functions of
+most cumulative time print.
 
 Usage: python benchmarks/cycle_profile.py [--robot ur5,mico] [--method rm,rm+]
        [--scenario all] [--tasks 2] [--protocol dyngrasp] [--clock PROTOCOL'S]
@@ -25,6 +28,7 @@ import cProfile
 import io
 import json
 import pstats
+import time
 from collections import defaultdict
 
 import numpy as np
@@ -54,6 +58,7 @@ class CycleTap:
         self.cycles: dict[tuple[str, str], list[float]] = defaultdict(list)
         self.parts: dict[tuple[str, str], list[dict[str, float]]] = defaultdict(list)
         self.trials: dict[tuple[str, str], list[str]] = defaultdict(list)
+        self.cpu: dict[tuple[str, str], list[float]] = defaultdict(list)
         self.profiler = profiler
         self._original = ctl.DynamicGraspController.cycle
 
@@ -62,6 +67,7 @@ class CycleTap:
 
         def cycle(controller, arm):
             n = len(controller.stats.cycle_ms)
+            cpu0 = time.thread_time()
             if tap.profiler is not None:
                 tap.profiler.enable()
             try:
@@ -73,6 +79,7 @@ class CycleTap:
                     tap.cycles[tap.key].append(controller.stats.cycle_ms[-1])
                     tap.parts[tap.key].append(controller.stats.cycle_parts_ms[-1])
                     tap.trials[tap.key].append(tap.trial)
+                    tap.cpu[tap.key].append(1e3 * (time.thread_time() - cpu0))
 
         ctl.DynamicGraspController.cycle = cycle
         return self
@@ -81,14 +88,19 @@ class CycleTap:
         ctl.DynamicGraspController.cycle = self._original
 
 
-def summary(cycles: list[float], parts: list[dict[str, float]], trials: list[str]) -> dict:
+def summary(
+    cycles: list[float], parts: list[dict[str, float]], trials: list[str], cpu: list[float]
+) -> dict:
     c = np.asarray(cycles)
+    u = np.asarray(cpu)
     out = {
         "cycles": len(c),
         "p50_ms": round(float(np.percentile(c, 50)), 2),
         "p99_ms": round(float(np.percentile(c, 99)), 2),
         "max_ms": round(float(c.max()), 2),
         **{f"over_{int(ms)}ms": int((c > ms).sum()) for ms in OVER_MS},
+        "cpu_p50_p99_max_ms": [round(float(v), 2) for v in (*np.percentile(u, [50, 99]), u.max())],
+        **{f"cpu_over_{int(ms)}ms": int((u > ms).sum()) for ms in OVER_MS},
     }
     out["parts_mean_p50_p99_ms"] = {
         k: [round(float(np.mean(v)), 2)] + [round(float(np.percentile(v, q)), 2) for q in (50, 99)]
@@ -99,6 +111,7 @@ def summary(cycles: list[float], parts: list[dict[str, float]], trials: list[str
     out["worst_cycles_ms"] = [
         {
             "cycle_ms": round(float(c[i]), 2),
+            "cpu_ms": round(float(u[i]), 2),
             **{k: round(v, 2) for k, v in parts[i].items() if v},
             "trial": trials[i],
         }
@@ -140,7 +153,7 @@ def main() -> None:
         f"{r} {m}": {
             "trials": len(success[(r, m)]),
             "success": int(sum(success[(r, m)])),
-            **summary(tap.cycles[(r, m)], tap.parts[(r, m)], tap.trials[(r, m)]),
+            **summary(tap.cycles[(r, m)], tap.parts[(r, m)], tap.trials[(r, m)], tap.cpu[(r, m)]),
         }
         for (r, m) in tap.cycles
     }
@@ -154,7 +167,8 @@ def main() -> None:
             print(
                 f"{name}: {s['success']}/{s['trials']} trials, {s['cycles']} cycles: "
                 f"p50 {s['p50_ms']} p99 {s['p99_ms']} max {s['max_ms']} ms, "
-                f">20 ms {s['over_20ms']}, >50 ms {s['over_50ms']}\n  parts mean/p50/p99: {parts}"
+                f">20 ms {s['over_20ms']}, >50 ms {s['over_50ms']}; CPU p50/p99/max "
+                f"{'/'.join(map(str, s['cpu_p50_p99_max_ms']))} ms\n  parts mean/p50/p99: {parts}"
             )
             for w in s["worst_cycles_ms"]:
                 print("  worst: " + " ".join(f"{k} {v}" for k, v in w.items()))

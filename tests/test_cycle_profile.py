@@ -38,8 +38,13 @@ def test_the_tap_keeps_every_timed_cycle_and_restores_the_controller(cycle_profi
     assert np.percentile(cycles, 50) == pytest.approx(result.cycle_ms_p50)
     assert np.percentile(cycles, 99) == pytest.approx(result.cycle_ms_p99)
     assert tap.trials[("ur5", "rm")] == ["linear mustard_bottle 0"] * len(cycles)
-    s = cycle_profile.summary(cycles, tap.parts[("ur5", "rm")], tap.trials[("ur5", "rm")])
+    cpu = tap.cpu[("ur5", "rm")]
+    assert len(cpu) == len(cycles) and all(u >= 0 for u in cpu)
+    s = cycle_profile.summary(
+        cycles, tap.parts[("ur5", "rm")], tap.trials[("ur5", "rm")], tap.cpu[("ur5", "rm")]
+    )
     assert s["cycles"] == len(cycles) and s["max_ms"] == round(max(cycles), 2)
     assert s["worst_cycles_ms"][0]["cycle_ms"] == s["max_ms"]
     assert s["worst_cycles_ms"][0]["trial"] == "linear mustard_bottle 0"
+    assert s["cpu_p50_p99_max_ms"][2] == round(max(cpu), 2)
     assert set(s["parts_mean_p50_p99_ms"]) == set(ctl.CYCLE_PARTS)
