@@ -124,9 +124,9 @@ def test_a_path_too_short_for_a_profile_still_ends_at_its_goal_quickly():
 
 
 @pytest.mark.parametrize("samples", [1, 2, 50])
-def test_positions_at_gives_what_sample_gives_at_each_time(samples):
-    """Batched positions equal :meth:`JointTrajectory.sample`'s, bit for bit, before the
-    start, between samples, on them and after the end."""
+def test_positions_and_velocities_at_give_what_sample_gives_at_each_time(samples):
+    """Batched positions and velocities equal :meth:`JointTrajectory.sample`'s, bit for
+    bit, before the start, between samples, on them and after the end."""
     rng = np.random.default_rng(samples)
     traj = JointTrajectory(
         1.3, 1 / 240, rng.normal(size=(samples, 6)), rng.normal(size=(samples, 6))
@@ -134,6 +134,9 @@ def test_positions_at_gives_what_sample_gives_at_each_time(samples):
     times = np.concatenate([np.linspace(1.0, traj.end_time + 0.5, 333), [traj.t0, traj.end_time]])
     want = np.array([traj.sample(t)[0] for t in times])
     np.testing.assert_array_equal(traj.positions_at(times), want)
+    np.testing.assert_array_equal(
+        traj.velocities_at(times), np.array([traj.sample(t)[1] for t in times])
+    )
 
 
 def test_a_trajectory_joined_early_carries_the_previous_one_on_until_its_start():

@@ -51,14 +51,24 @@ class JointTrajectory:
     def positions_at(self, times: np.ndarray) -> np.ndarray:
         """Positions (N, dof) at absolute times ``times`` (N,) s, each the one
         :meth:`sample` gives."""
+        return self._at(times, self.positions, self.positions[-1])
+
+    def velocities_at(self, times: np.ndarray) -> np.ndarray:
+        """Velocities (N, dof) at absolute times ``times`` (N,) s, each the one
+        :meth:`sample` gives (zero from the end on)."""
+        return self._at(times, self.velocities, np.zeros_like(self.velocities[-1]))
+
+    def _at(self, times: np.ndarray, rows: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """``rows`` (samples, dof) interpolated at ``times`` as :meth:`sample` does: the
+        first row before ``t0``, ``after`` from the end on."""
         s = (np.asarray(times, float) - self.t0) / self.dt
-        last = len(self.positions) - 1
+        last = len(rows) - 1
         inside = (s > 0) & (s < last)
         i = np.where(inside, s, 0.0).astype(np.int64)
         f = (s - i)[:, None]
-        q = (1 - f) * self.positions[i] + f * self.positions[np.minimum(i + 1, last)]
-        q[s <= 0] = self.positions[0]
-        q[s >= last] = self.positions[-1]
+        q = (1 - f) * rows[i] + f * rows[np.minimum(i + 1, last)]
+        q[s >= last] = after
+        q[s <= 0] = rows[0]
         return q
 
     def joined(self, later: JointTrajectory, t: float) -> JointTrajectory:
@@ -70,12 +80,11 @@ class JointTrajectory:
         if k <= 0:
             return later
         times = later.t0 - later.dt * np.arange(k, 0, -1)
-        prefix = [self.sample(x) for x in times]
         return JointTrajectory(
             later.t0 - k * later.dt,
             later.dt,
-            np.vstack([np.array([q for q, _ in prefix]), later.positions]),
-            np.vstack([np.array([v for _, v in prefix]), later.velocities]),
+            np.vstack([self.positions_at(times), later.positions]),
+            np.vstack([self.velocities_at(times), later.velocities]),
         )
 
     def resting_end(self, t: float) -> int:
