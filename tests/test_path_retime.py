@@ -123,6 +123,46 @@ def test_a_path_too_short_for_a_profile_still_ends_at_its_goal_quickly():
     assert traj.duration < 0.5
 
 
+def test_a_start_at_its_goal_within_rounding_holds_where_ruckig_fails():
+    """A replan whose start is its goal to 1e-9 rad, at 1e-9 rad/s (a Mico trial on the
+    measured clock): Ruckig raises on it; the arm holds the goal."""
+    mico = get_robot("mico")
+    q0 = np.array(
+        [
+            5.561052424658465,
+            4.219416247127991,
+            1.189489701748953,
+            5.290085661673047,
+            -1.448575157977568,
+            0.6363130050778405,
+        ]
+    )
+    goal = np.array(
+        [
+            5.561052424658413,
+            4.219416247128023,
+            1.189489701748007,
+            5.29008566167352,
+            -1.448575157977263,
+            0.6363130050887646,
+        ]
+    )
+    v0 = np.array(
+        [
+            -1.025918480493521e-09,
+            1.025918480493497e-09,
+            -1.025918480493536e-09,
+            1.436285872690945e-09,
+            1.436285872690953e-09,
+            1.43628587269093e-09,
+        ]
+    )
+    traj = retime_path(2.0, np.stack([q0, goal]), v0, mico)
+    assert traj.t0 == 2.0
+    np.testing.assert_array_equal(traj.goal, goal)
+    np.testing.assert_array_equal(traj.sample(2.5)[1], np.zeros(6))
+
+
 @pytest.mark.parametrize("samples", [1, 2, 50])
 def test_positions_and_velocities_at_give_what_sample_gives_at_each_time(samples):
     """Batched positions and velocities equal :meth:`JointTrajectory.sample`'s, bit for

@@ -422,9 +422,17 @@ def _polyline_distance(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     return np.sqrt(np.min(np.einsum("mij,mij->mi", gap, gap), axis=1))
 
 
+#: A start this close to its goal (rad) and this slow (rad/s) on every joint is at its
+#: goal: where Ruckig finds no trajectory for it, the arm holds the goal.
+AT_GOAL_RAD = 1e-6
+
+
 def _fallback(t0, q0, v0, goal, vlim, alim, dt) -> JointTrajectory:
+    """Ruckig straight from (q0, v0) at ``t0`` to rest at ``goal``."""
     traj = ruckig_to_goal(t0, q0, v0, goal, vlim, alim, dt=dt)
     if traj is None:
+        if np.all(np.abs(goal - q0) <= AT_GOAL_RAD) and np.all(np.abs(v0) <= AT_GOAL_RAD):
+            return JointTrajectory.hold(goal, t0)
         raise RuntimeError("no trajectory from the current state to the goal")
     traj.positions[-1] = goal
     traj.velocities[-1] = 0.0

@@ -11,7 +11,7 @@ and solves in about 80 us.
 from __future__ import annotations
 
 import numpy as np
-from ruckig import InputParameter, Result, Ruckig, Trajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from dyngrasp.planning.trajectory import EXECUTION_DT, JointTrajectory
 
@@ -30,7 +30,7 @@ def ruckig_to_goal(
     dt: float = EXECUTION_DT,
 ) -> JointTrajectory | None:
     """The time-optimal trajectory from (q0, v0, a0) at time ``t0`` to rest at ``goal``,
-    sampled every ``dt`` s; None if Ruckig finds no solution."""
+    sampled every ``dt`` s; None if Ruckig finds no solution (or fails on the input)."""
     dof = len(q0)
     inp = InputParameter(dof)
     inp.current_position = np.asarray(q0, float).tolist()
@@ -44,7 +44,10 @@ def ruckig_to_goal(
     inp.max_acceleration = np.asarray(max_acceleration, float).tolist()
     inp.max_jerk = (JERK_PER_ACCEL * np.asarray(max_acceleration, float)).tolist()
     traj = Trajectory(dof)
-    result = Ruckig(dof).calculate(inp, traj)
+    try:
+        result = Ruckig(dof).calculate(inp, traj)
+    except RuckigError:  # raised, not returned, on some numerically degenerate inputs
+        return None
     if result not in (Result.Working, Result.Finished):
         return None
     n = int(np.ceil(traj.duration / dt)) + 1
