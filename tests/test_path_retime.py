@@ -123,6 +123,28 @@ def test_a_path_too_short_for_a_profile_still_ends_at_its_goal_quickly():
     assert traj.duration < 0.5
 
 
+def test_blends_are_checked_until_the_deadline_only(monkeypatch):
+    """A blend from a sideways velocity onto the path is collision-checked; from the
+    deadline on it is not, and the fastest blend is returned for the caller's check."""
+    import time
+
+    import dyngrasp.planning.path_retime as pr
+
+    robot = ROBOTS[0]
+    path = np.stack([robot.home, robot.home + np.array([0.8, 0, 0, 0, 0, 0])])
+    v0 = np.array([0.0, 1.5, 0.0, 0.0, 0.0, 0.0])
+    checked = []
+    monkeypatch.setattr(pr, "_blend_free", lambda *a: checked.append(1) or len(checked) > 2)
+    slow = retime_path(0.0, path, v0, robot, scene=object())
+    assert len(checked) == 3
+    checked.clear()
+    fast = retime_path(0.0, path, v0, robot, scene=object(), deadline=time.perf_counter())
+    assert checked == []
+    np.testing.assert_allclose(fast.goal, path[-1])
+    np.testing.assert_allclose(fast.velocities[0], v0, atol=1e-6)
+    assert fast.duration <= slow.duration
+
+
 def test_a_start_at_its_goal_within_rounding_holds_where_ruckig_fails():
     """A replan whose start is its goal to 1e-9 rad, at 1e-9 rad/s (a Mico trial on the
     measured clock): Ruckig raises on it; the arm holds the goal."""

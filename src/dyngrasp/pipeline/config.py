@@ -68,7 +68,8 @@ class ControllerConfig:
     plan_time_s: float = 5.0
     #: Wall-time cap (s) of one motion plan under the measured clock, where a cycle costs
     #: its wall time as on a robot: a plan that runs out ends ``plan_unfinished`` and the
-    #: arm goes on with its previous trajectory.
+    #: arm goes on with its previous trajectory. From the plan's start on, its retiming
+    #: checks blends only until then, and the guard's search for a retreat gets as long.
     measured_plan_s: float = 0.015
     #: The planner's budget per cycle: configurations one plan checks at most, a
     #: deterministic bound on its time (0: no cap). Where it runs out, the cycle's status is

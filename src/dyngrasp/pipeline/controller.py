@@ -692,12 +692,13 @@ class DynamicGraspController:
         t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
         q0, v0 = self.trajectory.sample(t_apply)
         seed = self.previous_path if self.cfg.seeding else None
-        result = self.planner.plan(q0, goal, seed)
+        deadline = self._measured_deadline(t_plan)
+        result = self.planner.plan(q0, goal, seed, deadline=deadline)
         t_part = self._lap("plan", t_plan)
         traj = None
         status = Status.PLAN_UNFINISHED if result.capped else Status.PLAN_FAILED
         if result.path is not None:
-            traj = self._timed(t_apply, result.path, v0)
+            traj = self._timed(t_apply, result.path, v0, deadline)
             t_part = self._lap("retime", t_part)
             status = Status.TRACKING
             if not self._run_free(traj):
@@ -710,12 +711,23 @@ class DynamicGraspController:
             self._planned_from = np.array(self._trace.estimate[:3])
         return status, traj
 
-    def _timed(self, t0: float, path: np.ndarray, v0: np.ndarray) -> JointTrajectory:
+    def _measured_deadline(self, since: float) -> float | None:
+        """Under the measured clock, when (``time.perf_counter()`` s) a search begun at
+        ``since`` must end: :attr:`ControllerConfig.measured_plan_s` later; None under
+        the budget clock."""
+        if self.clock.mode != "measured":
+            return None
+        return since + self.cfg.measured_plan_s
+
+    def _timed(
+        self, t0: float, path: np.ndarray, v0: np.ndarray, deadline: float | None = None
+    ) -> JointTrajectory:
         """The planned ``path`` as the arm will execute it from ``t0`` (s), moving at
-        ``v0`` (rad/s) then (:attr:`ControllerConfig.execution`): retimed, or played as
-        the original played its planner's waypoints."""
+        ``v0`` (rad/s) then (:attr:`ControllerConfig.execution`): retimed (its blends
+        checked until ``deadline``, :func:`~dyngrasp.planning.path_retime.retime_path`),
+        or played as the original played its planner's waypoints."""
         if self.cfg.execution == "timed":
-            return retime_path(t0, path, v0, self.robot, scene=self.scene)
+            return retime_path(t0, path, v0, self.robot, scene=self.scene, deadline=deadline)
         original = self.robot.original
         if original is None:
             raise DyngraspError(
@@ -792,7 +804,7 @@ class DynamicGraspController:
         s = np.arange(1, RETREAT_WAYPOINTS + 1) / RETREAT_WAYPOINTS
         inward = -hand[:3, 3] * np.array([1.0, 1.0, 0.0])
         inward /= max(float(np.linalg.norm(inward)), 1e-9)
-        deadline = t_check + cfg.measured_plan_s if self.clock.mode == "measured" else None
+        deadline = self._measured_deadline(t_check)
         found = None
         for retreat in [*RETREATS_M, None]:
             if deadline is not None and time.perf_counter() >= deadline:
@@ -813,7 +825,7 @@ class DynamicGraspController:
                 if qs is None:
                     continue
                 path = np.vstack([q0, qs])
-            traj = retime_path(t_apply, path, v0, self.robot, scene=self.scene)
+            traj = retime_path(t_apply, path, v0, self.robot, scene=self.scene, deadline=deadline)
             if self._run_free(traj, cfg.guard_s):
                 found = traj
                 break

@@ -42,6 +42,7 @@ is clipped to it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -285,6 +286,7 @@ def retime_path(
     dt: float = EXECUTION_DT,
     scene: CollisionChecker | None = None,
     ignore_target: bool = False,
+    deadline: float | None = None,
 ) -> JointTrajectory:
     """The fastest trajectory along ``path`` (K, dof) (rad) from ``path[0]`` moving at
     ``v0`` (dof,) (rad/s) at absolute time ``t0`` (s) to rest at ``path[-1]``, within
@@ -293,9 +295,13 @@ def retime_path(
     With a ``scene``, the blend from ``v0`` onto the path is collision-checked (its
     samples at most ``EDGE_STEP_RAD`` apart): the fastest collision-free blend is taken,
     the last resort being to stop and come back to ``path[0]``; if none is free the
-    fastest is returned (check it with :func:`trajectory_free`)."""
+    fastest is returned (check it with :func:`trajectory_free`). From ``deadline``
+    (``time.perf_counter()`` s) on, blends are no longer checked: the fastest one left
+    is returned, for the caller's check."""
     try:
-        return _retime_along_path(t0, path, v0, robot, deviation_rad, dt, scene, ignore_target)
+        return _retime_along_path(
+            t0, path, v0, robot, deviation_rad, dt, scene, ignore_target, deadline
+        )
     except _DegenerateProfile:
         vlim = np.asarray(robot.max_velocity, float)
         alim = np.asarray(robot.max_acceleration, float)
@@ -313,8 +319,13 @@ def _retime_along_path(
     dt: float = EXECUTION_DT,
     scene: CollisionChecker | None = None,
     ignore_target: bool = False,
+    deadline: float | None = None,
 ) -> JointTrajectory:
     """:func:`retime_path` by the time-optimal profile along the blended path."""
+
+    def checking() -> bool:
+        return scene is not None and (deadline is None or time.perf_counter() < deadline)
+
     path = np.asarray(path, float)
     vlim = np.asarray(robot.max_velocity, float)
     alim = np.asarray(robot.max_acceleration, float)
@@ -367,7 +378,7 @@ def _retime_along_path(
         if excursion > tolerance:
             over.append((excursion, b, x_b, traj))
             continue
-        if scene is None or _blend_free(scene, traj, ignore_target, dt):
+        if not checking() or _blend_free(scene, traj, ignore_target, dt):
             return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
         inside.append((b, x_b, traj))
     over.sort(key=lambda c: c[0])
@@ -376,6 +387,8 @@ def _retime_along_path(
         if stop is not None:
             over.append((np.inf, 0, 0.0, stop))
         for _, b, x_b, traj in over:
+            if not checking():
+                break
             if _blend_free(scene, traj, ignore_target, dt):
                 return _sample(t0, geom, prof, b, x_b, traj, v0, dt)
         # None is free: the fastest within the tolerance, else the least excursion.
