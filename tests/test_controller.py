@@ -401,7 +401,7 @@ def test_a_plan_out_of_budget_says_plan_unfinished_and_the_arm_goes_on():
     ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]))
     seen = {}
 
-    def out_of_budget(start, goal, seed_path=None):
+    def out_of_budget(start, goal, seed_path=None, deadline=None):
         seen["budget"] = ctrl.planner.max_checks
         return PlanResult(None, "none", 7, ctrl.planner.max_checks, 0.01, capped=True)
 
