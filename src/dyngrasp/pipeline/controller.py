@@ -692,13 +692,12 @@ class DynamicGraspController:
         t_apply = arm.t + self.clock.charged_s + self.clock.budget("plan")
         q0, v0 = self.trajectory.sample(t_apply)
         seed = self.previous_path if self.cfg.seeding else None
-        deadline = self._measured_deadline(t_plan)
-        result = self.planner.plan(q0, goal, seed, deadline=deadline)
+        result = self.planner.plan(q0, goal, seed)  # capped in wall time: _plan_wall_cap_s
         t_part = self._lap("plan", t_plan)
         traj = None
         status = Status.PLAN_UNFINISHED if result.capped else Status.PLAN_FAILED
         if result.path is not None:
-            traj = self._timed(t_apply, result.path, v0, deadline)
+            traj = self._timed(t_apply, result.path, v0, self._measured_deadline(t_plan))
             t_part = self._lap("retime", t_part)
             status = Status.TRACKING
             if not self._run_free(traj):
