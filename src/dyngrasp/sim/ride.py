@@ -83,17 +83,20 @@ class KinematicRide:
     def before_step(self, step: int) -> None:
         """Start or end the ride before physics step ``step`` (1-based)."""
         c = self.client
-        if self._near():
-            self._calm = 0
-            if self.offset is not None:
+        if self.offset is not None:
+            if self._near():
+                self._calm = 0
                 self.offset = None
                 p.setCollisionFilterPair(self.target, self.pad, -1, -1, 1, physicsClientId=c)
                 lin, ang = p.getBaseVelocity(self.pad, physicsClientId=c)
                 p.resetBaseVelocity(self.target, lin, ang, physicsClientId=c)
             return
-        if self.offset is not None or step <= RIDE_FIRST_STEP:
+        if step <= RIDE_FIRST_STEP:
             return
-        self._calm = self._calm + 1 if self._at_rest_on_pad() else 0
+        # calm: at rest on the pad with nothing near; the cheaper test first (a target
+        # lifted or tumbling is never at rest, whatever is near it)
+        calm = self._at_rest_on_pad() and not self._near()
+        self._calm = self._calm + 1 if calm else 0
         if self._calm >= RIDE_SETTLE_STEPS:
             pad_pos, pad_quat = p.getBasePositionAndOrientation(self.pad, physicsClientId=c)
             pos, quat = p.getBasePositionAndOrientation(self.target, physicsClientId=c)
