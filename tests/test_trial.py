@@ -339,3 +339,23 @@ def test_cycling_on_observations_starts_no_cycle_without_a_new_frame(clock):
     assert r.success, r.failure_reason
     runs = "".join("c" if e == "cycle" else "f" for e in seen.events)
     assert runs.count("c") > 3 and "cc" not in runs and runs[0] == "f"
+
+
+def test_a_settled_hold_ends_early_with_the_full_holds_verdict():
+    from dyngrasp.motions.sampling import sample_task
+
+    task = sample_task("ur5", "linear", "bleach_cleanser", 0, 0)
+    full = run_trial(task, TrialOptions(method="rm"))
+    settled = run_trial(task, TrialOptions(method="rm", hold_end="settled"))
+    assert full.success and settled.success
+    assert settled.grasp_time_s == full.grasp_time_s
+    # the hold is 2 s; held still from its start, the settled one ends after about 0.27 s
+    assert full.sim_time_s - 2.0 < settled.sim_time_s < full.sim_time_s - 1.5
+
+
+def test_a_target_creeping_in_the_fingers_is_held_all_the_hold():
+    # the primitive cube slides in this grasp at 2-5 mm/s through the hold
+    task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
+    full = run_trial(task, FAST)
+    settled = run_trial(task, replace(FAST, hold_end="settled"))
+    assert _strip(settled.to_dict()) == _strip(full.to_dict())

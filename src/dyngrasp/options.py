@@ -51,6 +51,10 @@ TASK_LAYOUTS = ("all-around", "original")
 #: What knocking the target or an obstacle over does (the ``knock_over`` option).
 KNOCK_OVERS = ("stop", "continue", "fall")
 
+#: How the hold ends (the ``hold_end`` option, :mod:`dyngrasp.sim.judge`): after all of
+#: it, or once the target has been held still for ``HOLD_SETTLED_S``.
+HOLD_ENDS = ("full", "settled")
+
 #: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`):
 #: by friction on every step, or carried while nothing is near (the default).
 TARGET_RIDES = ("contact", "kinematic")
@@ -456,6 +460,16 @@ OPTIONS: tuple[Option, ...] = (
         "while tracked, falls 3 cm below where it rested (the original's test, relative to "
         "the pad here), which ends it as knocked over",
         choices=KNOCK_OVERS,
+    ),
+    Option(
+        "hold_end",
+        str,
+        HOLD_ENDS[0],
+        "when the hold after the lift ends: after all of it, or once the target has been "
+        "held still in the hand for 0.25 s (lifted, touching only the robot, moving with "
+        "the hand, the arm and fingers at rest), which a later slip has not followed in "
+        "the trials measured; the verdict is taken then",
+        choices=HOLD_ENDS,
     ),
     Option(
         "sinusoid_prediction",

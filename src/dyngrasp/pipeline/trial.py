@@ -318,6 +318,11 @@ def _drive(
     was_lifted = False
     go_on = opts.knock_over in ("continue", "fall")
     rest = judge.rest_height(world) if opts.knock_over == "fall" else None
+    # hold_end "settled": monitor checks in a row the target was held still, and how many
+    # end the hold
+    settling = opts.hold_end == "settled"
+    still_checks = int(np.ceil(judge.HOLD_SETTLED_S / (MONITOR_EVERY_STEPS * TIME_STEP) - 1e-9))
+    still, hold_from = 0, np.inf
     log = TrialLog() if log is None else log
     executing = latest = None
     # the stamps of the newest pose frame delivered and of the one the last cycle saw
@@ -367,6 +372,7 @@ def _drive(
                     executing = cmd.status
                 if cmd.close_at is not None:
                     close_at, done_at = cmd.close_at, cmd.done_at
+                    hold_from = active.end_time
             if close_at is not None and t >= close_at and not world.gripper_closed:
                 world.command_gripper(close=True)
             # a trajectory's resting end commands the same targets step after step, which
@@ -410,7 +416,9 @@ def _drive(
                     return False, reason
                 if world.gripper_closed and judge.lifted(world):
                     was_lifted = True
-            if done_at is not None and world.t >= done_at:
+                if settling and done_at is not None and world.t >= hold_from:
+                    still = still + 1 if judge.held_still(world, done_at) else 0
+            if done_at is not None and (world.t >= done_at or still >= still_checks):
                 verdict = judge.judge_hold(world, was_lifted)
                 if not verdict.success and log.knocked_s is not None:
                     return False, "knocked_over"

@@ -4,6 +4,12 @@ A grasp succeeds when, at the end of the hold, the target's lowest point is at l
 ``LIFT_MIN_M`` above the pad's top face (the pad itself may be high in the z-motion
 scenario: the original judged against the floor, wrongly) and both fingers touch it.
 
+The hold can end early (trial option ``hold_end`` "settled"): once the target has been
+:func:`held_still` for ``HOLD_SETTLED_S``, nothing in the scene moves it any more, and the
+verdict is taken then. A held target is never perfectly still (it creeps in the fingers
+at a few tenths of a mm/s and a few mrad/s); the thresholds are an order of magnitude
+above that creep and far below a slip.
+
 Failures, one reason each (``FAILURE_REASONS``):
 
 * ``timeout``: the conveyor path ended before the final approach began;
@@ -44,6 +50,15 @@ FELL_OFF_PAD_M = 0.02
 #: rested. Here relative to the pad's top face, so that a descending pad (z motion) is no
 #: fall.
 FALLEN_M = 0.03
+#: "Held still": the target's speed relative to the hand's TCP below these (m/s, rad/s),
+#: every arm joint below HOLD_STILL_ARM_RADPS and every finger joint below
+#: HOLD_STILL_FINGER_MPS (m/s).
+HOLD_STILL_MPS = 2e-3
+HOLD_STILL_RADPS = 5e-2
+HOLD_STILL_ARM_RADPS = 1e-2
+HOLD_STILL_FINGER_MPS = 1e-2
+#: Held still this long (s) ends the hold under ``hold_end`` "settled".
+HOLD_SETTLED_S = 0.25
 
 
 def original_verdict(row: dict) -> bool | None:
@@ -103,6 +118,28 @@ def fallen(world, rest_height_m: float) -> bool:
 def lifted(world) -> bool:
     """Is the target's lowest point at least LIFT_MIN_M above the pad's top face?"""
     return world.lowest_point_z(world.target) >= world.pad_top_z() + LIFT_MIN_M
+
+
+def held_still(world, until_s: float) -> bool:
+    """Is the target held still in the closed hand: lifted, touching the robot and no
+    other body, above the highest the pad's top face reaches until ``until_s`` (s, the
+    hold's end), and moving with the TCP, the arm and fingers at rest (the HOLD_STILL_*
+    thresholds)?"""
+    if not world.gripper_closed or not lifted(world):
+        return False
+    if world.bodies_touching(world.target) != {world.arm}:
+        return False
+    if world.lowest_point_z(world.target) <= world.pad_top_max_z(world.t, until_s):
+        return False
+    lin, ang = world.body_velocity(world.target)
+    tcp_lin, tcp_ang = world.tcp_velocity()
+    if math.dist(lin, tcp_lin) >= HOLD_STILL_MPS or math.dist(ang, tcp_ang) >= HOLD_STILL_RADPS:
+        return False
+    _, qd = world.arm_state()
+    _, fd = world.gripper_state()
+    return bool(
+        np.all(np.abs(qd) < HOLD_STILL_ARM_RADPS) and np.all(np.abs(fd) < HOLD_STILL_FINGER_MPS)
+    )
 
 
 def judge_hold(world, was_lifted: bool) -> Verdict:

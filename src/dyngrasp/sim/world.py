@@ -54,6 +54,8 @@ PAD_PATH_BLOCK = 2400
 #: trials). The floating-gripper worlds of the grasp database and the motion-aware data
 #: keep PyBullet's default.
 SOLVER_RESIDUAL_THRESHOLD = 1e-5
+#: Samples of the conveyor's path in :meth:`World.pad_top_max_z`.
+PAD_TOP_SAMPLES = 40
 FINGER_FRICTION = 1.2
 #: Position / velocity gains of PyBullet's joint motor PD (dimensionless, see
 #: ``setJointMotorControlArray``), with the trajectory's velocity fed forward.
@@ -324,6 +326,32 @@ class World:
             self.arm, self.tcp_idx, computeForwardKinematics=True, physicsClientId=self.client
         )
         return Pose(tuple(s[4]), tuple(s[5]))
+
+    def body_velocity(self, body: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The body's base linear (m/s) and angular (rad/s) velocity, world frame."""
+        return p.getBaseVelocity(body, physicsClientId=self.client)
+
+    def tcp_velocity(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The TCP's linear (m/s) and angular (rad/s) velocity, world frame."""
+        s = p.getLinkState(
+            self.arm,
+            self.tcp_idx,
+            computeLinkVelocity=True,
+            computeForwardKinematics=True,
+            physicsClientId=self.client,
+        )
+        return s[6], s[7]
+
+    def bodies_touching(self, body: int) -> set[int]:
+        """The bodies in contact with ``body`` (distance <= 0)."""
+        pts = p.getContactPoints(body, physicsClientId=self.client)
+        return {q[2] for q in pts if q[8] <= 0.0}
+
+    def pad_top_max_z(self, t0: float, t1: float) -> float:
+        """The highest (m) the pad's top face reaches between times ``t0`` and ``t1`` (s)
+        on the conveyor's path."""
+        times = np.linspace(t0, max(t0, t1), PAD_TOP_SAMPLES)
+        return float(np.max(self.motion.position(times)[:, 2]) + PAD_SIZE_M[2] / 2)
 
     def pad_top_z(self) -> float:
         pos, _ = p.getBasePositionAndOrientation(self.pad, physicsClientId=self.client)
