@@ -23,6 +23,10 @@ class StillWorld:
     tcp_vel: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     arm_qd: tuple = (0.0,) * 6
     finger_v: tuple = (0.0, 0.0)
+    fingers: tuple = (True, True)
+
+    def fingers_touching(self, body):
+        return self.fingers
 
     def lowest_point_z(self, body):
         return self.lowest_z
@@ -59,10 +63,11 @@ def test_a_target_moving_with_the_still_hand_is_held_still():
     "change",
     [
         {"gripper_closed": False},
-        {"lowest_z": 0.12},  # not lifted LIFT_MIN_M above the pad
+        {"fingers": (True, False)},  # held by one finger
+        {"lowest_z": 0.14},  # not lifted LIFT_MIN_M above the pad
         {"touching": {1, 3}},  # the pad touches it too
         {"touching": set()},  # the fingers let go
-        {"pad_top_max": 0.205},  # the pad will rise into it before the hold ends
+        {"pad_top_max": 0.175},  # the pad will rise within LIFT_MIN_M before the hold ends
         {"target_vel": ((judge.HOLD_STILL_MPS, 0, 0), (0, 0, 0))},
         {"target_vel": ((0, 0, 0), (judge.HOLD_STILL_RADPS, 0, 0))},
         {"arm_qd": (0, 0, judge.HOLD_STILL_ARM_RADPS, 0, 0, 0)},

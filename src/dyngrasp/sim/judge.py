@@ -5,8 +5,9 @@ A grasp succeeds when, at the end of the hold, the target's lowest point is at l
 scenario: the original judged against the floor, wrongly) and both fingers touch it.
 
 The hold can end early (trial option ``hold_end`` "settled"): once the target has been
-:func:`held_still` for ``HOLD_SETTLED_S``, nothing in the scene moves it any more, and the
-verdict is taken then. A held target is never perfectly still (it creeps in the fingers
+:func:`held_still` for ``HOLD_SETTLED_S``, held as a success that nothing in the scene
+changes (the pad stays far enough below it until the hold's end), the verdict is taken
+then. A held target is never perfectly still (it creeps in the fingers
 at a few tenths of a mm/s and a few mrad/s); the thresholds are an order of magnitude
 above that creep and far below a slip.
 
@@ -121,15 +122,16 @@ def lifted(world) -> bool:
 
 
 def held_still(world, until_s: float) -> bool:
-    """Is the target held still in the closed hand: lifted, touching the robot and no
-    other body, above the highest the pad's top face reaches until ``until_s`` (s, the
-    hold's end), and moving with the TCP, the arm and fingers at rest (the HOLD_STILL_*
-    thresholds)?"""
-    if not world.gripper_closed or not lifted(world):
+    """Is the target held still in the closed hand, a success that lasts: between both
+    fingers, touching the robot and no other body, ``LIFT_MIN_M`` above the highest the
+    pad's top face reaches until ``until_s`` (s, the hold's end), and moving with the
+    TCP, the arm and fingers at rest (the HOLD_STILL_* thresholds)?"""
+    if not world.gripper_closed or not all(world.fingers_touching(world.target)):
         return False
     if world.bodies_touching(world.target) != {world.arm}:
         return False
-    if world.lowest_point_z(world.target) <= world.pad_top_max_z(world.t, until_s):
+    top = world.pad_top_max_z(world.t, until_s)
+    if world.lowest_point_z(world.target) < top + LIFT_MIN_M:
         return False
     lin, ang = world.body_velocity(world.target)
     tcp_lin, tcp_ang = world.tcp_velocity()
