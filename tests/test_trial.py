@@ -345,7 +345,7 @@ def test_a_settled_hold_ends_early_with_the_full_holds_verdict():
     from dyngrasp.motions.sampling import sample_task
 
     task = sample_task("ur5", "linear", "bleach_cleanser", 0, 0)
-    full = run_trial(task, TrialOptions(method="rm"))
+    full = run_trial(task, TrialOptions(method="rm", hold_end="full"))
     settled = run_trial(task, TrialOptions(method="rm", hold_end="settled"))
     assert full.success and settled.success
     assert settled.grasp_time_s == full.grasp_time_s
@@ -356,6 +356,6 @@ def test_a_settled_hold_ends_early_with_the_full_holds_verdict():
 def test_a_target_creeping_in_the_fingers_is_held_all_the_hold():
     # the primitive cube slides in this grasp at 2-5 mm/s through the hold
     task = sample_tasks("ur5", "linear", ["cube"], 1, 0)[0]
-    full = run_trial(task, FAST)
+    full = run_trial(task, replace(FAST, hold_end="full"))
     settled = run_trial(task, replace(FAST, hold_end="settled"))
     assert _strip(settled.to_dict()) == _strip(full.to_dict())

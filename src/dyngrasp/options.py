@@ -51,9 +51,9 @@ TASK_LAYOUTS = ("all-around", "original")
 #: What knocking the target or an obstacle over does (the ``knock_over`` option).
 KNOCK_OVERS = ("stop", "continue", "fall")
 
-#: How the hold ends (the ``hold_end`` option, :mod:`dyngrasp.sim.judge`): after all of
-#: it, or once the target has been held still for ``HOLD_SETTLED_S``.
-HOLD_ENDS = ("full", "settled")
+#: How the hold ends (the ``hold_end`` option, :mod:`dyngrasp.sim.judge`): once the target
+#: has been held still for ``HOLD_SETTLED_S`` (the default), or after all of it.
+HOLD_ENDS = ("settled", "full")
 
 #: How the target rides the pad (the ``target_ride`` option, :mod:`dyngrasp.sim.ride`):
 #: by friction on every step, or carried while nothing is near (the default).
@@ -465,10 +465,11 @@ OPTIONS: tuple[Option, ...] = (
         "hold_end",
         str,
         HOLD_ENDS[0],
-        "when the hold after the lift ends: after all of it, or once the target has been "
-        "held still in the hand for 0.25 s (lifted, touching only the robot, moving with "
-        "the hand, the arm and fingers at rest), which a later slip has not followed in "
-        "the trials measured; the verdict is taken then",
+        "when the 2 s hold after the lift ends: once the target has been held still in "
+        "the hand for 0.25 s (between both fingers, touching only the robot, 3 cm above "
+        "the highest the pad reaches before the hold's end, moving with the hand, the arm "
+        "and fingers at rest), the verdict then a success; or after all of it (the "
+        "original)",
         choices=HOLD_ENDS,
     ),
     Option(
@@ -540,6 +541,7 @@ PROTOCOLS: dict[str, dict[str, Any]] = {
         "kf_tuning": "original",
         "ablation_base": "reach",
         "knock_over": "fall",
+        "hold_end": "full",
     },
 }
 """Each protocol's option values off the defaults (``protocol`` itself excepted):

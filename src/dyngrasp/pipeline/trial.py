@@ -305,9 +305,10 @@ def _drive(
     fails as ``knocked_over`` at its end unless its final lift succeeds or another
     reason (a collision, the wall limit) stops it first; "fall" goes on likewise, but a
     target that falls :data:`~dyngrasp.sim.judge.FALLEN_M` while tracked ends the trial
-    as ``knocked_over``. The
-    ``observers`` are told of each observation, command and step (their time counts in
-    the part they are called from)."""
+    as ``knocked_over``. Under ``hold_end`` "settled" the hold ends, a success, once the
+    target has been :func:`~dyngrasp.sim.judge.held_still` at every monitor check for
+    :data:`~dyngrasp.sim.judge.HOLD_SETTLED_S`. The ``observers`` are told of each
+    observation, command and step (their time counts in the part they are called from)."""
     clock = time.perf_counter
     sensor = PoseSensor(opts.perception(), np.random.default_rng([task.seed, SENSOR_STREAM]))
     busy_until = 0.0
