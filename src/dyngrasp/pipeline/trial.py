@@ -19,6 +19,7 @@ physics step, and change none of them.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
@@ -50,6 +51,9 @@ from dyngrasp.sim.perception import PoseSensor
 from dyngrasp.sim.world import TIME_STEP, World
 
 MONITOR_EVERY_STEPS = 8
+#: Monitor checks in a row of a target held still that end a hold under ``hold_end``
+#: "settled" (:data:`~dyngrasp.sim.judge.HOLD_SETTLED_S` of them).
+HOLD_SETTLED_CHECKS = math.ceil(judge.HOLD_SETTLED_S / (MONITOR_EVERY_STEPS * TIME_STEP) - 1e-9)
 SENSOR_STREAM = 7
 """The pose sensor's random stream is ``default_rng([task.seed, SENSOR_STREAM])``."""
 
@@ -319,10 +323,8 @@ def _drive(
     was_lifted = False
     go_on = opts.knock_over in ("continue", "fall")
     rest = judge.rest_height(world) if opts.knock_over == "fall" else None
-    # hold_end "settled": monitor checks in a row the target was held still, and how many
-    # end the hold
+    # hold_end "settled": the monitor checks in a row that found the target held still
     settling = opts.hold_end == "settled"
-    still_checks = int(np.ceil(judge.HOLD_SETTLED_S / (MONITOR_EVERY_STEPS * TIME_STEP) - 1e-9))
     still, hold_from = 0, np.inf
     log = TrialLog() if log is None else log
     executing = latest = None
@@ -419,7 +421,7 @@ def _drive(
                     was_lifted = True
                 if settling and done_at is not None and world.t >= hold_from:
                     still = still + 1 if judge.held_still(world, done_at) else 0
-            if done_at is not None and (world.t >= done_at or still >= still_checks):
+            if done_at is not None and (world.t >= done_at or still >= HOLD_SETTLED_CHECKS):
                 verdict = judge.judge_hold(world, was_lifted)
                 if not verdict.success and log.knocked_s is not None:
                     return False, "knocked_over"
