@@ -3,25 +3,18 @@ and its summary pools them."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from benchmark_scripts import load
 from dyngrasp.motions import sample_task
 from dyngrasp.pipeline import controller as ctl
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
 
-SCRIPT = Path(__file__).parents[1] / "benchmarks" / "cycle_profile.py"
-
 
 @pytest.fixture(scope="module")
 def cycle_profile():
-    spec = importlib.util.spec_from_file_location("cycle_profile", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load("cycle_profile")
 
 
 def test_the_tap_keeps_every_timed_cycle_and_restores_the_controller(cycle_profile):

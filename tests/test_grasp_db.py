@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+from benchmark_scripts import load
 from dyngrasp.errors import DyngraspError
 from dyngrasp.grasps import (
     FloatingGripper,
@@ -190,14 +191,7 @@ def test_shipped_grasps_leave_the_open_hand_clear_of_the_mesh(robot):
     """The sampler's guarantee holds in every shipped database: at each grasp the open hand
     penetrates the object's mesh by no more than the controller's grasp margin
     (``benchmarks/grasp_standin.py`` measures the stand-in the planning scene checks)."""
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).parents[1] / "benchmarks" / "grasp_standin.py"
-    spec = importlib.util.spec_from_file_location("grasp_standin", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-
+    module = load("grasp_standin")
     from dyngrasp.objects.registry import object_names
     from dyngrasp.pipeline.config import ControllerConfig
 

@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
+from benchmark_scripts import load
 from dyngrasp.motions import sample_task
 from dyngrasp.pipeline.trial import TrialOptions, run_trial
-
-SCRIPT = Path(__file__).parents[1] / "benchmarks" / "hold_fidelity.py"
 
 
 @pytest.fixture(scope="module")
 def hold_fidelity():
-    spec = importlib.util.spec_from_file_location("hold_fidelity", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load("hold_fidelity")
 
 
 def test_a_hold_settles_at_its_eighth_still_check_in_a_row(hold_fidelity):
