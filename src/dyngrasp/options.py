@@ -468,7 +468,8 @@ OPTIONS: tuple[Option, ...] = (
         "when the 2 s hold after the lift ends: once the target has been held still in "
         "the hand for 0.25 s (between both fingers, touching only the robot, 3 cm above "
         "the highest the pad reaches before the hold's end, moving with the hand, the arm "
-        "and fingers at rest), the verdict then a success; or after all of it (the "
+        "and fingers at rest), a success then (one that a later turn in the fingers "
+        "would have undone in 3 of 13,720 Table I trials); or after all of it (the "
         "original)",
         choices=HOLD_ENDS,
     ),

@@ -5,11 +5,13 @@ A grasp succeeds when, at the end of the hold, the target's lowest point is at l
 scenario: the original judged against the floor, wrongly) and both fingers touch it.
 
 The hold can end early (trial option ``hold_end`` "settled"): once the target has been
-:func:`held_still` for ``HOLD_SETTLED_S``, held as a success that nothing in the scene
-changes (the pad stays far enough below it until the hold's end), the verdict is taken
-then. A held target is never perfectly still (it creeps in the fingers
-at a few tenths of a mm/s and a few mrad/s); the thresholds are an order of magnitude
-above that creep and far below a slip.
+:func:`held_still` for ``HOLD_SETTLED_S``, the trial is a success then. A success is then
+"lifted and held still for HOLD_SETTLED_S, or held for the whole hold": a target can
+still turn in the fingers later (3 of the 9,966 holds that ended early in the
+``dyngrasp`` Table I of 0.20.0 would have been judged ``slipped`` at the hold's end). A
+held target is never perfectly still (it creeps in the fingers at a few tenths of a mm/s
+and a few mrad/s); the thresholds are an order of magnitude above that creep and below a
+grasp that slides.
 
 Failures, one reason each (``FAILURE_REASONS``):
 
@@ -122,10 +124,10 @@ def lifted(world) -> bool:
 
 
 def held_still(world, until_s: float) -> bool:
-    """Is the target held still in the closed hand, a success that lasts: between both
-    fingers, touching the robot and no other body, ``LIFT_MIN_M`` above the highest the
-    pad's top face reaches until ``until_s`` (s, the hold's end), and moving with the
-    TCP, the arm and fingers at rest (the HOLD_STILL_* thresholds)?"""
+    """Is the target held still in the closed hand, a success that the scene does not
+    undo: between both fingers, touching the robot and no other body, ``LIFT_MIN_M``
+    above the highest the pad's top face reaches until ``until_s`` (s, the hold's end),
+    and moving with the TCP, the arm and fingers at rest (the HOLD_STILL_* thresholds)?"""
     if not world.gripper_closed or not all(world.fingers_touching(world.target)):
         return False
     if world.bodies_touching(world.target) != {world.arm}:
