@@ -1,4 +1,5 @@
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -41,8 +42,10 @@ class StillWorld:
     def bodies_touching(self, body):
         return set(self.touching)
 
-    def body_velocity(self, body):
-        return self.target_vel
+    def body_state(self, body):
+        return SimpleNamespace(
+            linear_velocity=self.target_vel[0], angular_velocity=self.target_vel[1]
+        )
 
     def tcp_velocity(self):
         return self.tcp_vel

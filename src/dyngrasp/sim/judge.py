@@ -135,9 +135,10 @@ def held_still(world, until_s: float) -> bool:
     top = world.pad_top_max_z(world.t, until_s)
     if world.lowest_point_z(world.target) < top + LIFT_MIN_M:
         return False
-    lin, ang = world.body_velocity(world.target)
+    target = world.body_state(world.target)
     tcp_lin, tcp_ang = world.tcp_velocity()
-    if math.dist(lin, tcp_lin) >= HOLD_STILL_MPS or math.dist(ang, tcp_ang) >= HOLD_STILL_RADPS:
+    lin = math.dist(target.linear_velocity, tcp_lin)
+    if lin >= HOLD_STILL_MPS or math.dist(target.angular_velocity, tcp_ang) >= HOLD_STILL_RADPS:
         return False
     _, qd = world.arm_state()
     _, fd = world.gripper_state()

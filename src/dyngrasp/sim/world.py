@@ -327,10 +327,6 @@ class World:
         )
         return Pose(tuple(s[4]), tuple(s[5]))
 
-    def body_velocity(self, body: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """The body's base linear (m/s) and angular (rad/s) velocity, world frame."""
-        return p.getBaseVelocity(body, physicsClientId=self.client)
-
     def tcp_velocity(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The TCP's linear (m/s) and angular (rad/s) velocity, world frame."""
         s = p.getLinkState(
