@@ -121,6 +121,11 @@ def test_quick_build_end_to_end(tmp_path):
     assert row["positive_rate"] == collection["positive_rate"] == out["positive_rate"]
     assert row["n_attempts"] == 24
     assert row["facing_motion"]["data"] == meta["facing_motion_data"]
+    # The ranking the filter needs, on the held-out attempts.
+    assert meta["data_protocol"] == "paper"
+    ranking = meta["ranking"]
+    assert ranking["k"] == 10 and len(ranking["spread"]) == 3
+    assert sum(b["n"] for b in ranking["by_speed"]) <= t["n"]
 
 
 def test_cli_attempts_reaches_the_build(monkeypatch, capsys):
@@ -129,14 +134,17 @@ def test_cli_attempts_reaches_the_build(monkeypatch, capsys):
 
     seen = {}
 
-    def fake(robot, obj, quick=False, workers=1, n_attempts=None, **kw):
+    def fake(robot, obj, quick=False, workers=1, n_attempts=None, data_protocol="paper", **kw):
         seen[(robot, obj)] = n_attempts
+        seen["data_protocol"] = data_protocol
         return {"n_attempts": n_attempts}
 
     monkeypatch.setattr(qb, "build_motion_aware", fake)
     argv = ["build", "motion-aware", "--robot", "mico", "--object", "cube", "--attempts", "300"]
     assert main(argv) == 0
-    assert seen == {("mico", "cube"): 300}
+    assert seen == {("mico", "cube"): 300, "data_protocol": "paper"}
+    assert main([*argv, "--data-protocol", "dyngrasp"]) == 0
+    assert seen["data_protocol"] == "dyngrasp"
     with pytest.raises(SystemExit) as stop:
         main(["build", "motion-aware", "--attempts", "0"])
     assert stop.value.code == 2

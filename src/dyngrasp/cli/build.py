@@ -63,7 +63,12 @@ def cmd_motion_aware(a) -> None:
     )
     out = {
         f"{r}/{o}": build_motion_aware(
-            r, o, quick=a.quick, workers=a.workers, n_attempts=a.attempts
+            r,
+            o,
+            quick=a.quick,
+            workers=a.workers,
+            n_attempts=a.attempts,
+            data_protocol=a.data_protocol,
         )
         for r in robots
         for o in objects
@@ -139,6 +144,15 @@ def register(sub, robots: str) -> None:
         "--attempts",
         type=positive_int,
         help="attempts per object and gripper (default 10000, the paper's)",
+    )
+    p.add_argument(
+        "--data-protocol",
+        choices=("paper", "dyngrasp"),
+        default="paper",
+        help="whose attempts: paper, the paper's (the hand from the pre-grasp straight to "
+        "the grasp while the object moves on; models in data/quality/<robot>), or dyngrasp, "
+        "the approach the controller executes with the tracking traces measured in trials "
+        "(data/quality/dyngrasp/<robot>)",
     )
 
     artifact("predictor", cmd_predictor, "the LSTM predictor's weights (needs torch)")

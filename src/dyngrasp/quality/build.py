@@ -30,7 +30,13 @@ from dyngrasp import __version__
 from dyngrasp.files import atomic_write_text
 from dyngrasp.jobs import ProgressView
 from dyngrasp.quality.bench import facing_stats
-from dyngrasp.quality.collect import OUTCOMES, CollectConfig, collect, database_digest
+from dyngrasp.quality.collect import (
+    DATA_PROTOCOLS,
+    OUTCOMES,
+    CollectConfig,
+    collect,
+    database_digest,
+)
 from dyngrasp.quality.features import FEATURE_NAMES, motion_features
 from dyngrasp.quality.model import (
     PARAM_NAMES,
@@ -39,7 +45,8 @@ from dyngrasp.quality.model import (
     grasp_digest,
     weights_path,
 )
-from dyngrasp.quality.train import TrainConfig, train
+from dyngrasp.quality.ranking import ranking_metrics
+from dyngrasp.quality.train import TrainConfig, split, train
 
 FORMAT_VERSION = 1
 QUICK_COLLECT = CollectConfig(n_attempts=24, chunk=8)
@@ -81,12 +88,17 @@ def build_motion_aware(
     progress: bool | ProgressView = True,
     log=None,
     cache_attempts: bool = False,
+    data_protocol: str = "paper",
 ) -> dict:
     """Build (or resume) and write the motion-aware model of ``object`` ('all' for every
     object) for ``robot`` (a name or RobotSpec); returns a JSON-ready summary. ``workers``
     processes run the attempts (1: in this process). The attempts are checkpointed in the
     cache (:func:`~dyngrasp.quality.collect.collection_dir`), a quick build's inside
-    ``out_dir`` unless ``cache_attempts``."""
+    ``out_dir`` unless ``cache_attempts``. ``data_protocol``: whose attempts
+    (:data:`~dyngrasp.quality.collect.DATA_PROTOCOLS`); the ``paper`` models go to
+    ``data/quality/<robot>``, the others to ``data/quality/<protocol>/<robot>``."""
+    if data_protocol not in DATA_PROTOCOLS:
+        raise ValueError(f"data protocol {data_protocol!r}: choose one of {list(DATA_PROTOCOLS)}")
     from dyngrasp.objects.registry import object_names
 
     if object == "all":
@@ -95,7 +107,16 @@ def build_motion_aware(
         return {
             "objects": [
                 build_motion_aware(
-                    robot, o, quick, workers, n_attempts, out_dir, progress, log, cache_attempts
+                    robot,
+                    o,
+                    quick,
+                    workers,
+                    n_attempts,
+                    out_dir,
+                    progress,
+                    log,
+                    cache_attempts,
+                    data_protocol,
                 )
                 for o in object_names()
             ]
@@ -106,10 +127,14 @@ def build_motion_aware(
     spec = get_robot(robot) if isinstance(robot, str) else robot
     if out_dir is None:
         out_dir = Path(tempfile.mkdtemp(prefix="dyngrasp-quality-")) if quick else WEIGHTS_DIR
+        if data_protocol != "paper":
+            out_dir = out_dir / data_protocol
     out_dir = Path(out_dir)
     db = read_grasp_database(spec.name, object)
     grasps = db.grasp_set
-    ccfg = QUICK_COLLECT if quick else CollectConfig()
+    ccfg = DATA_PROTOCOLS[data_protocol]
+    if quick:
+        ccfg = replace(ccfg, n_attempts=QUICK_COLLECT.n_attempts, chunk=QUICK_COLLECT.chunk)
     if n_attempts is not None:
         ccfg = replace(ccfg, n_attempts=int(n_attempts))
     tcfg = QUICK_TRAIN if quick else TrainConfig()
@@ -133,6 +158,14 @@ def build_motion_aware(
     table = model.table_logits(grasps)
     model.prepare(grasps, table.astype(np.float16))
     table_err = _table_error(model, grasps, np.random.default_rng([ccfg.seed, 5]))
+    _, test = split(y, tcfg.test_fraction, tcfg.seed)
+    ranking = ranking_metrics(
+        lambda v, d: model.predict(grasps, v, d),
+        data["grasp"][test],
+        data["speed_mps"][test],
+        data["direction_obj_rad"][test],
+        y[test],
+    )
     speeds, directions = model.table_grid()
     seconds = data["seconds"]
     meta: dict[str, Any] = {
@@ -166,7 +199,9 @@ def build_motion_aware(
             "wall_s_this_run": round(collect_wall, 1),
             "success_rate_by_speed": _by_speed(data, ccfg),
         },
+        "data_protocol": data_protocol,
         "train": tmeta,
+        "ranking": ranking,
         "table": {
             "database_digest": grasp_digest(grasps),
             "n_speeds": len(speeds),

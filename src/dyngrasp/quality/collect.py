@@ -7,7 +7,9 @@ iterations, cone friction) with the pad made a moving conveyor as in
 constraint along a straight line at constant velocity, the object riding on it by
 friction.
 
-The protocol is the paper's: the hand does not follow the object. It starts at the
+Two data protocols (:data:`DATA_PROTOCOLS`), one per execution protocol.
+
+``paper``, the paper's: the hand does not follow the object. It starts at the
 pre-grasp, placed on the object's pose at the start of the attempt, and moves to the
 grasp in the world while the object moves on; it closes where it arrived and lifts. What
 is learnt is how a grasp tolerates the object moving *relative to the hand*: at the end
@@ -19,7 +21,20 @@ error, which grows with the speed and lies mostly along the motion (prediction e
 the arm lagging its trajectory); the label ranks grasps by their tolerance of exactly
 that error, at its largest scale.
 
-Each label is a deterministic function of the features (grasp, pre-grasp, speed,
+``dyngrasp``, the approach the controller executes (``approach`` "follow" with
+``tracking``): the hand follows the object, and what it meets is the arm's tracking
+error as measured in trials (:mod:`dyngrasp.quality.tracking`). Each attempt replays a
+trace of the hand's offset from the pre-grasp over the last seconds before CANGRASP
+(drawn among the traces of closest conveyor speed), with the object's estimate off by
+that trial's estimate error; then, from where the trace ends, the controller's final
+approach: align with the believed pre-grasp over ``align_fraction`` of ``approach_s``,
+advance to the grasp, close while following, lift and hold. What is learnt is which
+grasps tolerate that error (most failures are knock-overs by a finger while the trace
+plays). The errors are hidden from the features, so these labels are draws of a
+probability that the network estimates; the solver runs to the trial world's residual
+threshold.
+
+Under ``paper``, each label is a deterministic function of the features (grasp, pre-grasp, speed,
 direction in the object frame): PyBullet is deterministic and nothing else is random.
 Run-time errors are options, 0 by default (``noise_xy_m``, ``noise_yaw_rad``,
 ``lag_s``, ``speed_error``, ``heading_error_rad``), with ``hand_follow``, the fraction of
@@ -29,7 +44,8 @@ network cannot see: a hand tracking the object exactly sees it at rest in its mo
 frame, the physics of a static grasp, and the label then carries nothing about the
 motion.
 
-One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up:
+One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up (``paper``; the
+``dyngrasp`` attempt differs in steps 2 and 3 as above):
 
 1. the object rests at the pad's centre with no yaw; pad and object start with the
    attempt's planar velocity (speed uniform in [``speed_min_mps``, ``speed_max_mps``],
@@ -65,6 +81,7 @@ database's contents, so an interrupted collection resumes.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import time
 from collections.abc import Callable
@@ -76,18 +93,31 @@ import numpy as np
 from dyngrasp.bullet import drive_fingers
 from dyngrasp.bullet import pybullet as p
 from dyngrasp.files import cache_dir
-from dyngrasp.geometry import make_transform, matrix_to_quat, quat_to_matrix, rotation_z
+from dyngrasp.geometry import (
+    axis_angle_matrix,
+    make_transform,
+    matrix_to_quat,
+    quat_slerp,
+    quat_to_matrix,
+    rotation_z,
+)
 from dyngrasp.grasps.floating import FloatingGripper
 from dyngrasp.grasps.grasp_set import GraspSet
 from dyngrasp.jobs import Arrays, Chunk, ProgressView, Runner, load_npz, params_key
 from dyngrasp.objects.models import ObjectModel
 from dyngrasp.physical import PAD_FRICTION, PAD_MASS_KG, PAD_MAX_FORCE_N, PAD_SIZE_M
+from dyngrasp.pipeline.clock import BUDGET_S
+from dyngrasp.pipeline.config import ControllerConfig
+from dyngrasp.quality import tracking
+from dyngrasp.quality.tracking import TrackingSample
 from dyngrasp.robots import RobotSpec, get_robot
 from dyngrasp.robots.spec import CLOSE_EXTRA_S
 from dyngrasp.sim.judge import FELL_OFF_PAD_M, LIFT_MIN_M, TARGET_TIP_RAD
-from dyngrasp.sim.world import TIME_STEP
+from dyngrasp.sim.world import SOLVER_RESIDUAL_THRESHOLD, TIME_STEP
 
-COLLECT_VERSION = 2
+COLLECT_VERSION = 3
+#: The hand's approaches of an attempt (:attr:`CollectConfig.approach`).
+APPROACHES = ("straight", "follow")
 #: Outcome codes of an attempt.
 OUTCOMES = ("success", "no_contact", "not_lifted", "dropped", "knocked_over")
 HAND_MAX_FORCE_N = 500.0
@@ -117,6 +147,26 @@ class CollectConfig:
     speed_error: float = 0.0
     heading_error_rad: float = 0.0
     chunk: int = 50
+    #: How the hand reaches the grasp (:data:`APPROACHES`): "straight", from the pre-grasp
+    #: in the believed frame straight to the grasp over ``approach_s`` (the paper's);
+    #: "follow", the controller's final approach: from where the arm was when CANGRASP
+    #: held, align with the pre-grasp over ``align_fraction`` of ``approach_s``, then
+    #: advance to the grasp, all in the believed moving frame.
+    approach: str = "straight"
+    align_fraction: float = 0.5
+    #: Draw each attempt's hand offset and belief error from the robot's measured
+    #: tracking errors (:mod:`dyngrasp.quality.tracking`; "follow" only).
+    tracking: bool = False
+    #: The solver's residual threshold; None: PyBullet's default (1e-7).
+    solver_residual: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.approach not in APPROACHES:
+            raise ValueError(f"approach {self.approach!r}: choose one of {APPROACHES}")
+        if self.tracking and self.approach != "follow":
+            raise ValueError("tracking errors need approach 'follow'")
+        if not 0.0 < self.align_fraction < 1.0:
+            raise ValueError(f"align_fraction {self.align_fraction} must be in (0, 1)")
 
     def key(self, database_digest: str) -> str:
         """A hash of everything that decides an attempt's outcome (not its count)."""
@@ -125,6 +175,35 @@ class CollectConfig:
         d["version"] = COLLECT_VERSION
         d["database"] = database_digest
         return params_key(d, 16)
+
+
+def _dyngrasp_data() -> CollectConfig:
+    """The attempts of the ``dyngrasp`` protocol: the controller's final approach (its
+    defaults: the approach from the plan's start, the budget clock's plan charge after
+    CANGRASP, to the arrival; the alignment; the close while following; the lift) with
+    the hand following the object's motion and the trials' measured tracking errors, on
+    the trial world's solver threshold."""
+    cfg = ControllerConfig()
+    return CollectConfig(
+        approach_s=cfg.approach_horizon_s - BUDGET_S["plan"],
+        close_min_s=cfg.close_follow_s,
+        lift_m=cfg.lift_m,
+        lift_s=cfg.lift_s,
+        hand_follow=1.0,
+        approach="follow",
+        align_fraction=cfg.align_fraction,
+        tracking=True,
+        solver_residual=SOLVER_RESIDUAL_THRESHOLD,
+    )
+
+
+#: The attempts of each execution protocol: ``paper``, the paper's data protocol (the hand
+#: from the pre-grasp straight to the grasp while the object moves on); ``dyngrasp``, the
+#: approach the controller executes (:func:`_dyngrasp_data`).
+DATA_PROTOCOLS: dict[str, CollectConfig] = {
+    "paper": CollectConfig(),
+    "dyngrasp": _dyngrasp_data(),
+}
 
 
 def database_digest(grasps: GraspSet) -> str:
@@ -150,6 +229,10 @@ class AttemptParams:
     lag_s: float = 0.0
     speed_factor: float = 1.0
     heading_offset_rad: float = 0.0
+    #: The row of the tracking-error sample drawn (-1: none) and the axis (unit, TCP
+    #: frame) of the hand's orientation error.
+    tracking_row: int = -1
+    tracking_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     @property
     def direction_obj_rad(self) -> float:
@@ -158,8 +241,11 @@ class AttemptParams:
         return float(np.mod(self.direction_world_rad - self.dyaw_rad, 2.0 * np.pi))
 
 
-def attempt_params(cfg: CollectConfig, index: int, n_grasps: int) -> AttemptParams:
-    """The parameters of attempt ``index`` (reproducible from ``cfg.seed`` and ``index``)."""
+def attempt_params(
+    cfg: CollectConfig, index: int, n_grasps: int, sample: TrackingSample | None = None
+) -> AttemptParams:
+    """The parameters of attempt ``index`` (reproducible from ``cfg.seed`` and ``index``);
+    ``sample``: the tracking errors drawn from under ``cfg.tracking``."""
     rng = np.random.default_rng([int(cfg.seed), int(index)])
     speed = rng.uniform(cfg.speed_min_mps, cfg.speed_max_mps)
     direction = rng.uniform(0.0, 2.0 * np.pi)
@@ -168,6 +254,13 @@ def attempt_params(cfg: CollectConfig, index: int, n_grasps: int) -> AttemptPara
     lag = rng.uniform(-1.0, 1.0) * cfg.lag_s
     factor = 1.0 + rng.uniform(-1.0, 1.0) * cfg.speed_error
     heading = rng.uniform(-1.0, 1.0) * cfg.heading_error_rad
+    row, axis = -1, (0.0, 0.0, 1.0)
+    if cfg.tracking:
+        if sample is None:
+            raise ValueError("cfg.tracking needs the tracking-error sample")
+        row = tracking.draw(sample, float(speed), rng)
+        a = rng.normal(size=3)
+        axis = tuple(float(x) for x in a / np.linalg.norm(a))
     return AttemptParams(
         int(index),
         int(index % n_grasps),
@@ -179,6 +272,8 @@ def attempt_params(cfg: CollectConfig, index: int, n_grasps: int) -> AttemptPara
         float(lag),
         float(factor),
         float(heading),
+        row,
+        axis,
     )
 
 
@@ -199,9 +294,18 @@ class MovingPadGripper(FloatingGripper):
     """:class:`FloatingGripper` with the pad turned into the world's moving conveyor pad
     (0.1 kg, dragged by a fixed constraint, no floor contact). Reused across attempts."""
 
-    def __init__(self, robot: RobotSpec, object_name: str, model: ObjectModel | None = None):
+    def __init__(
+        self,
+        robot: RobotSpec,
+        object_name: str,
+        model: ObjectModel | None = None,
+        solver_residual: float | None = None,
+    ):
+        """``solver_residual``: the solver's residual threshold (None: PyBullet's)."""
         super().__init__(robot, object_name, model)
         c = self.client
+        if solver_residual is not None:
+            p.setPhysicsEngineParameter(solverResidualThreshold=solver_residual, physicsClientId=c)
         p.removeBody(self.pad, physicsClientId=c)
         half = [s / 2 for s in PAD_SIZE_M]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
@@ -252,6 +356,41 @@ class MovingPadGripper(FloatingGripper):
         """The controller's closing time (s) onto an object ``width_m`` (m) wide."""
         return max(cfg.close_min_s, self.robot.closing_time_s(width_m, cfg.close_extra_s))
 
+    def _drive_pose(self, tcp_world: np.ndarray) -> None:
+        """Drive the hand's constraint toward the TCP pose ``tcp_world`` (4x4, world)."""
+        pos, quat = _pose(tcp_world @ self.base_in_tcp)
+        p.changeConstraint(
+            self.constraint,
+            jointChildPivot=pos,
+            jointChildFrameOrientation=quat,
+            maxForce=HAND_MAX_FORCE_N,
+            physicsClientId=self.client,
+        )
+
+    @staticmethod
+    def _trace_poses(
+        pregrasp_true: np.ndarray, vel3: list[float], a: AttemptParams, sample: TrackingSample
+    ) -> np.ndarray:
+        """The TCP poses (K, 4, 4; world, at the attempt's start, one per physics step)
+        of the sampled trace of the arm's tracking before CANGRASP: the pre-grasp at the
+        true object pose ``pregrasp_true`` moved by the trace's offsets and turned by its
+        angles about ``a.tracking_axis`` (:mod:`dyngrasp.quality.tracking`)."""
+        rot = pregrasp_true[:3, :3]
+        row = a.tracking_row
+        offset = tracking.hand_offset(sample, row, rot.T @ np.asarray(vel3, float), a.speed_mps)
+        n = len(offset)
+        per = int(round(1.0 / (TIME_STEP * tracking.TRACE_HZ)))
+        first = n - int(sample.valid[row])
+        at = first + np.arange((n - 1 - first) * per + 1) / per
+        grid = np.arange(n)
+        off = np.stack([np.interp(at, grid, offset[:, j]) for j in range(3)], axis=1)
+        angle = np.interp(at, grid, sample.hand_angle_rad[row])
+        turn = axis_angle_matrix(np.asarray(a.tracking_axis, float), angle)
+        out = np.tile(np.eye(4), (len(at), 1, 1))
+        out[:, :3, :3] = rot @ turn
+        out[:, :3, 3] = pregrasp_true[:3, 3] + off @ rot.T
+        return out
+
     # ------------------------------------------------------------------ attempt
     def attempt(
         self,
@@ -260,9 +399,11 @@ class MovingPadGripper(FloatingGripper):
         width_m: float,
         a: AttemptParams,
         cfg: CollectConfig,
+        sample: TrackingSample | None = None,
     ) -> AttemptResult:
         """One attempt of ``grasp``/``pregrasp`` (4x4 TCP poses in the object frame) with
-        the motion and noise of ``a``; see the module docstring."""
+        the motion and noise of ``a`` (its tracking errors from ``sample``); see the
+        module docstring."""
         c = self.client
         start_steps = self.steps
         vel = a.speed_mps * np.array([np.cos(a.direction_world_rad), np.sin(a.direction_world_rad)])
@@ -291,8 +432,11 @@ class MovingPadGripper(FloatingGripper):
             step()
         pos, quat = p.getBasePositionAndOrientation(self.object, physicsClientId=c)
         actual = make_transform(quat_to_matrix(np.asarray(quat, float)), np.asarray(pos, float))
-        lag = -vel * a.lag_s
-        shift = np.array([a.dx_m + lag[0], a.dy_m + lag[1], 0.0])
+        if a.tracking_row >= 0:
+            shift = tracking.belief_offset(sample, a.tracking_row, a.direction_world_rad)
+        else:
+            lag = -vel * a.lag_s
+            shift = np.array([a.dx_m + lag[0], a.dy_m + lag[1], 0.0])
         belief = make_transform(np.eye(3), shift) @ actual
         belief = belief @ make_transform(rotation_z(a.dyaw_rad), np.zeros(3))
         t0 = t
@@ -321,15 +465,37 @@ class MovingPadGripper(FloatingGripper):
             shift = vel_belief * (t + TIME_STEP - t0)
             return position + np.array([shift[0], shift[1], 0.0])
 
-        pre = pg_w.copy()
-        pre[:3, 3] = moving(pg_w[:3, 3]) - np.append(vel_belief * TIME_STEP, 0.0)
-        self.place_hand(pre)
+        path = pg_w[None]
+        if a.tracking_row >= 0:
+            path = self._trace_poses(actual @ np.asarray(pregrasp, float), vel3, a, sample)
+        first = path[0].copy()
+        first[:3, 3] = moving(first[:3, 3]) - np.append(vel_belief * TIME_STEP, 0.0)
+        self.place_hand(first)
         vb3 = [float(vel_belief[0]), float(vel_belief[1]), 0.0]
         p.resetBaseVelocity(self.hand, vb3, [0, 0, 0], physicsClientId=c)
+        for k, tcp in enumerate(path[1:], start=1):
+            self._drive_pose(make_transform(tcp[:3, :3], moving(tcp[:3, 3])))
+            step()
+            if k % KNOCK_CHECK_STEPS == 0 and self._knocked_over():
+                return AttemptResult(False, 4, self.steps - start_steps)
+        start = path[-1]
         n_app = max(1, int(round(cfg.approach_s / TIME_STEP)))
+        q_start, q_pre = matrix_to_quat(start[:3, :3]), matrix_to_quat(pg_w[:3, :3])
         for k in range(1, n_app + 1):
             s = k / n_app
-            drive(moving((1.0 - s) * pg_w[:3, 3] + s * g_w[:3, 3]))
+            if cfg.approach == "straight":
+                drive(moving((1.0 - s) * pg_w[:3, 3] + s * g_w[:3, 3]))
+            elif s <= cfg.align_fraction:
+                f = s / cfg.align_fraction
+                tcp = make_transform(
+                    quat_to_matrix(quat_slerp(q_start, q_pre, f)),
+                    moving((1.0 - f) * start[:3, 3] + f * pg_w[:3, 3]),
+                )
+                self._drive_pose(tcp)
+                step()
+            else:
+                f = (s - cfg.align_fraction) / (1.0 - cfg.align_fraction)
+                drive(moving((1.0 - f) * pg_w[:3, 3] + f * g_w[:3, 3]))
             if k % KNOCK_CHECK_STEPS == 0 and self._knocked_over():
                 return AttemptResult(False, 4, self.steps - start_steps)
 
@@ -367,6 +533,7 @@ CHUNK_ARRAYS = (
     "dx_m",
     "dy_m",
     "dyaw_rad",
+    "tracking_row",
     "success",
     "outcome",
     "steps",
@@ -378,11 +545,17 @@ def _run_chunk(
     gripper: MovingPadGripper, grasps: GraspSet, cfg: CollectConfig, indices: range
 ) -> dict[str, np.ndarray]:
     rows: dict[str, list] = {k: [] for k in CHUNK_ARRAYS}
+    sample = _tracking_sample(gripper.robot.name) if cfg.tracking else None
     for i in indices:
-        a = attempt_params(cfg, i, len(grasps))
+        a = attempt_params(cfg, i, len(grasps), sample)
         t = time.perf_counter()
         r = gripper.attempt(
-            grasps.grasps[a.grasp], grasps.pregrasps[a.grasp], grasps.width_m[a.grasp], a, cfg
+            grasps.grasps[a.grasp],
+            grasps.pregrasps[a.grasp],
+            grasps.width_m[a.grasp],
+            a,
+            cfg,
+            sample,
         )
         values = {
             "index": a.index,
@@ -393,6 +566,7 @@ def _run_chunk(
             "dx_m": a.dx_m,
             "dy_m": a.dy_m,
             "dyaw_rad": a.dyaw_rad,
+            "tracking_row": a.tracking_row,
             "success": r.success,
             "outcome": r.outcome,
             "steps": r.steps,
@@ -401,8 +575,15 @@ def _run_chunk(
         for k in CHUNK_ARRAYS:
             rows[k].append(values[k])
     dtypes = {"index": np.int64, "grasp": np.int64, "success": bool, "outcome": np.int8}
+    dtypes["tracking_row"] = np.int64
     dtypes["steps"] = np.int64
     return {k: np.asarray(v, dtypes.get(k, np.float64)) for k, v in rows.items()}
+
+
+@functools.cache
+def _tracking_sample(robot: str) -> TrackingSample:
+    """The committed tracking-error sample of ``robot``, loaded once per process."""
+    return TrackingSample.load(robot)
 
 
 def _attempt_job(gripper: MovingPadGripper, args: tuple) -> Arrays:
@@ -460,7 +641,8 @@ def collect(
             _, _, start, stop = chunk.args
             log(f"attempts {start}-{stop}: {int(data['success'].sum())} successes")
 
-    with Runner(MovingPadGripper, (spec, object_name), workers) as runner:
+    state = (spec, object_name, None, cfg.solver_residual)
+    with Runner(MovingPadGripper, state, workers) as runner:
         out = runner.run(
             _attempt_job,
             chunks,
@@ -479,6 +661,7 @@ __all__ = [
     "AttemptParams",
     "AttemptResult",
     "CollectConfig",
+    "DATA_PROTOCOLS",
     "MovingPadGripper",
     "attempt_params",
     "collect",

@@ -1,0 +1,183 @@
+"""The tracking traces of the executed approach's motion-aware data: their frames, the
+recorder, the attempts that replay them, and the ranking metrics."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from dyngrasp.geometry import Pose, make_transform, rotation_z
+from dyngrasp.grasps.database import load_grasp_database
+from dyngrasp.quality import tracking
+from dyngrasp.quality.collect import (
+    DATA_PROTOCOLS,
+    CollectConfig,
+    MovingPadGripper,
+    attempt_params,
+)
+from dyngrasp.quality.ranking import ranking_metrics
+from dyngrasp.quality.tracking import TrackingSample
+from dyngrasp.robots import get_robot
+
+
+def _sample(n: int = 8, speeds=None, t: int = tracking.TRACE_SAMPLES) -> TrackingSample:
+    speeds = np.linspace(0.01, 0.05, n) if speeds is None else np.asarray(speeds, float)
+    hand = np.zeros((len(speeds), t, 3))
+    hand[:, :, 0] = 0.01  # 1 cm ahead along the motion
+    hand[:, :, 1] = np.linspace(-0.02, 0.0, t)  # closing in along the approach
+    return TrackingSample(
+        speed_mps=speeds,
+        hand_m=hand,
+        hand_angle_rad=np.full((len(speeds), t), 0.01),
+        valid=np.full(len(speeds), t),
+        belief_m=np.tile([-0.003, 0.001, 0.0], (len(speeds), 1)),
+    )
+
+
+def test_motion_basis_is_orthonormal_with_u_along_the_motion():
+    b = tracking.motion_basis(np.array([0.0, 0.03, 0.0]), np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(b @ b.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(b[0], [0, 1, 0])
+    np.testing.assert_allclose(b[1], [0, 0, 1])
+    # an approach along the motion falls back to the frame's x axis
+    b = tracking.motion_basis(np.array([0.0, 0.0, 0.02]), np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(b[1], [1, 0, 0])
+    assert tracking.motion_basis(np.zeros(3), np.array([0.0, 0.0, 1.0])) is None
+
+
+def test_offsets_carry_over_by_the_motion_and_scale_the_lag_with_speed():
+    s = _sample(speeds=[0.02])
+    # the attempt's motion along the pre-grasp frame's x at twice the trace's speed
+    off = tracking.hand_offset(s, 0, np.array([0.04, 0.0, 0.0]), 0.04)
+    np.testing.assert_allclose(off[:, 0], 0.02)  # 1 cm at 2 cm/s is 2 cm at 4 cm/s
+    np.testing.assert_allclose(off[:, 2], s.hand_m[0, :, 1])  # along the approach, as is
+    np.testing.assert_allclose(off[:, 1], 0.0, atol=1e-12)
+    b = tracking.belief_offset(s, 0, np.pi / 2)  # motion along world y
+    np.testing.assert_allclose(b, [-0.001, -0.003, 0.0], atol=1e-12)
+
+
+def test_draw_picks_among_the_nearest_speeds():
+    s = _sample(n=200, speeds=np.linspace(0.01, 0.05, 200))
+    rng = np.random.default_rng(0)
+    rows = [tracking.draw(s, 0.03, rng) for _ in range(200)]
+    assert min(rows) >= 100 - tracking.NEAREST // 2 - 1
+    assert max(rows) < 100 + tracking.NEAREST // 2 + 1
+    assert all(0 <= tracking.draw(s, v, rng) < 200 for v in (0.0, 0.1))
+
+
+def test_sample_round_trip_without_pickle(tmp_path):
+    s = _sample()
+    s.save(tmp_path / "t.npz")
+    back = TrackingSample.load("ur5", tmp_path / "t.npz")
+    for k in tracking.SAMPLE_ARRAYS:
+        np.testing.assert_allclose(getattr(back, k), getattr(s, k), atol=1e-7)
+    with pytest.raises(Exception, match="tracking_traces.py"):
+        TrackingSample.load("ur5", tmp_path / "missing.npz")
+
+
+class _FakeWorld:
+    """The target moving along +x at 2 cm/s, the TCP 1 cm ahead of the pre-grasp."""
+
+    def __init__(self, pregrasp: np.ndarray) -> None:
+        self.t = 0.0
+        self.pregrasp = pregrasp
+        self.motion = SimpleNamespace(velocity=lambda t: np.array([0.02, 0.0, 0.0]))
+
+    def target_pose(self) -> Pose:
+        return Pose((0.02 * self.t, 0.0, 0.1), (0.0, 0.0, 0.0, 1.0))
+
+    def tcp_pose(self) -> Pose:
+        pre = self.target_pose().matrix() @ self.pregrasp
+        return Pose.from_matrix(make_transform(np.eye(3), np.array([0.01, 0, 0])) @ pre)
+
+
+def test_recorder_keeps_the_last_samples_of_one_grasp_until_cangrasp():
+    pre = make_transform(rotation_z(0.3), np.array([0.0, -0.1, 0.05]))
+    ctrl = SimpleNamespace(
+        phase="track",
+        current=3,
+        grasps=SimpleNamespace(pregrasps={3: pre, 4: pre}),
+        predictor=SimpleNamespace(predict=lambda h: Pose((0.0, 0.0, 0.1), (0, 0, 0, 1))),
+    )
+    world = _FakeWorld(pre)
+    rec = tracking.TraceRecorder()
+    rec.start(world, ctrl)
+    for k in range(1, 12 * 10 + 1):  # 10 samples of grasp 4, then 50 of grasp 3
+        ctrl.current = 4 if k <= 120 else 3
+        world.t = k / 240
+        rec.after_step(world)
+    for k in range(121, 121 + 12 * 50):
+        world.t = k / 240
+        rec.after_step(world)
+    assert rec.trace is None
+    ctrl.phase = "grasping"
+    rec.cycle(None)
+    trace = rec.trace
+    assert trace["valid"] == tracking.TRACE_SAMPLES
+    np.testing.assert_allclose(trace["hand_m"][:, 0], 0.01, atol=1e-9)  # ahead along u
+    np.testing.assert_allclose(trace["hand_m"][:, 1:], 0.0, atol=1e-9)
+    assert trace["speed_mps"] == pytest.approx(0.02)
+    # the estimate (at x = 0) trails the true object along the motion
+    assert trace["belief_m"][0] == pytest.approx(-0.02 * world.t)
+
+
+def test_the_executed_approach_data_protocol():
+    cfg = DATA_PROTOCOLS["dyngrasp"]
+    assert cfg.approach == "follow" and cfg.tracking and cfg.hand_follow == 1.0
+    assert set(DATA_PROTOCOLS) == {"paper", "dyngrasp"}
+    assert DATA_PROTOCOLS["paper"] == CollectConfig()
+    with pytest.raises(ValueError, match="follow"):
+        CollectConfig(tracking=True)
+    with pytest.raises(ValueError, match="approach"):
+        CollectConfig(approach="teleport")
+    # the paper's draws are unchanged by the tracking fields; the executed approach's
+    # attempts draw a trace near their speed
+    s = _sample(n=100)
+    a = attempt_params(cfg, 5, 100, s)
+    b = attempt_params(CollectConfig(), 5, 100)
+    assert (a.speed_mps, a.direction_world_rad) == (b.speed_mps, b.direction_world_rad)
+    assert b.tracking_row == -1 and 0 <= a.tracking_row < 100
+    assert np.linalg.norm(a.tracking_axis) == pytest.approx(1.0)
+
+
+def test_replayed_trace_then_approach_grasps_and_repeats_itself():
+    """A hand that tracked 1 cm ahead and closed in along its approach, then ran the
+    controller's final approach: the cube is grasped, and again step for step."""
+    grasps = load_grasp_database("ur5", "cube")
+    cfg = replace(DATA_PROTOCOLS["dyngrasp"], n_attempts=1)
+    s = _sample(n=4)
+    hand = MovingPadGripper(get_robot("ur5"), "cube", solver_residual=cfg.solver_residual)
+    try:
+        a = replace(attempt_params(cfg, 0, len(grasps), s), tracking_row=1)
+        run = lambda: hand.attempt(  # noqa: E731
+            grasps.grasps[0], grasps.pregrasps[0], grasps.width_m[0], a, cfg, s
+        )
+        first = run()
+        assert first.success
+        replay = (tracking.TRACE_SAMPLES - 1) * 12
+        assert first.steps > replay + round(cfg.approach_s * 240)
+        assert run() == first
+    finally:
+        hand.close()
+
+
+def test_ranking_metrics_of_a_perfect_and_a_tied_model():
+    rng = np.random.default_rng(3)
+    n, m = 20, 4000
+    good = np.arange(n) < 10  # grasps 0-9 always succeed, the rest never
+    grasp = rng.integers(0, n, m)
+    speed = rng.uniform(0.005, 0.05, m)
+    direction = rng.uniform(0, 2 * np.pi, m)
+    success = good[grasp]
+    perfect = ranking_metrics(lambda v, d: good.astype(float), grasp, speed, direction, success)
+    for b in perfect["by_speed"]:
+        assert b["top_success"] == 1.0
+        assert b["random_success"] == pytest.approx(0.5, abs=0.1)
+    tied = ranking_metrics(lambda v, d: np.ones(n), grasp, speed, direction, success)
+    assert tied["spread"][0]["mean_at_or_above_tie"] == n
+    assert tied["spread"][0]["mean_top_range"] == 0.0
+    worst = ranking_metrics(lambda v, d: 1.0 - good, grasp, speed, direction, success)
+    assert all(b["top_success"] == 0.0 for b in worst["by_speed"])
