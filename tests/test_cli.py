@@ -649,3 +649,20 @@ def test_a_real_run_of_a_task_file_line(tmp_path, capsys):
     assert (out["robot"], out["object"], out["seed"]) == ("mico", "cube", line.seed)
     assert out["theta_deg"] == pytest.approx(line.theta_deg)
     assert out["method"] == "simple"
+
+
+def test_a_missing_motion_model_of_the_executed_approach_is_named_before_the_trial(
+    capsys, monkeypatch, tmp_path
+):
+    import dyngrasp.quality.model as qm
+
+    real = qm.weights_path
+
+    def nowhere(robot, obj, directory=None, protocol="paper"):
+        return real(robot, obj, tmp_path if protocol == "dyngrasp" else directory, protocol)
+
+    monkeypatch.setattr(qm, "weights_path", nowhere)  # no dyngrasp model anywhere
+    argv = ["run", "--robot", "ur5", "--object", "cube", "--method", "rm"]
+    assert _exit([*argv, "--motion-model", "dyngrasp"]) == 2
+    err = _one_line(capsys)
+    assert "dyngrasp motion-aware models" in err and "--data-protocol dyngrasp" in err

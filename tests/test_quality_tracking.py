@@ -181,3 +181,46 @@ def test_ranking_metrics_of_a_perfect_and_a_tied_model():
     assert tied["spread"][0]["mean_top_range"] == 0.0
     worst = ranking_metrics(lambda v, d: 1.0 - good, grasp, speed, direction, success)
     assert all(b["top_success"] == 0.0 for b in worst["by_speed"])
+
+
+def test_each_protocol_has_its_models_and_a_missing_one_names_its_build(tmp_path, monkeypatch):
+    import dyngrasp.quality.model as qm
+    from dyngrasp.cli.common import missing_artifacts
+    from dyngrasp.errors import DyngraspError
+    from dyngrasp.quality.model import MODEL_PROTOCOLS, MotionAwareModel, weights_path
+
+    assert set(MODEL_PROTOCOLS) == set(DATA_PROTOCOLS)
+    assert weights_path("ur5", "cube", tmp_path) == tmp_path / "ur5" / "cube.npz"
+    assert weights_path("ur5", "cube", tmp_path, "dyngrasp") == (
+        tmp_path / "dyngrasp" / "ur5" / "cube.npz"
+    )
+    with pytest.raises(DyngraspError, match="choose one of paper, dyngrasp"):
+        weights_path("ur5", "cube", tmp_path, "mine")
+    with pytest.raises(DyngraspError, match="--data-protocol dyngrasp"):
+        MotionAwareModel.load("ur5", "cube", tmp_path, protocol="dyngrasp")
+
+    def nothing_built(robot, obj, directory=None, protocol="paper"):
+        return weights_path(robot, obj, tmp_path, protocol)
+
+    monkeypatch.setattr(qm, "weights_path", nothing_built)
+    (line,) = missing_artifacts("ur5", {"motion-aware"}, ["cube"], "dyngrasp")
+    assert "dyngrasp motion-aware models" in line and "--data-protocol dyngrasp" in line
+    assert missing_artifacts("ur5", {"motion-aware"}, ["cube", "sugar_box"], "dyngrasp") == [
+        "the dyngrasp motion-aware models: build them with `dyngrasp build motion-aware "
+        "--robot ur5 --object cube,sugar_box --data-protocol dyngrasp`"
+    ]
+
+
+def test_quick_build_of_the_executed_approach(tmp_path):
+    from dyngrasp.quality.build import build_motion_aware
+    from dyngrasp.quality.model import MotionAwareModel
+
+    out = build_motion_aware(
+        "ur5", "cube", quick=True, out_dir=tmp_path, progress=False, data_protocol="dyngrasp"
+    )
+    assert out["path"] == str(tmp_path / "dyngrasp" / "ur5" / "cube.npz")
+    meta = MotionAwareModel.load("ur5", "cube", tmp_path, protocol="dyngrasp").meta
+    assert meta["data_protocol"] == "dyngrasp"
+    assert meta["collection"]["config"]["approach"] == "follow"
+    assert meta["collection"]["config"]["tracking"] is True
+    assert (tmp_path / "attempts" / "dyngrasp" / "ur5_cube").is_dir()

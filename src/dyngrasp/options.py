@@ -43,6 +43,7 @@ from dyngrasp.pipeline.config import (
 )
 from dyngrasp.pipeline.rankers import MERGES
 from dyngrasp.planning import CHOMP_STATES
+from dyngrasp.quality.model import MODEL_PROTOCOLS
 
 #: Task layouts (the ``task_layout`` option): "all-around", the paper's text; "original",
 #: as the original code's task files (:mod:`dyngrasp.motions.scenarios`).
@@ -422,6 +423,17 @@ OPTIONS: tuple[Option, ...] = (
         "distinct grasps, or as the original did, the top 5 of each, the motion-aware "
         "ones only above 0.5 (fewer than 10 where they overlap)",
         choices=MERGES,
+    ),
+    Option(
+        "motion_model",
+        str,
+        MODEL_PROTOCOLS[0],
+        "whose attempts the motion-aware models that rank were trained on: paper, the "
+        "paper's data protocol (the hand from the pre-grasp straight to the grasp while the "
+        "object moves on), or dyngrasp, the approach the controller executes after the "
+        "tracking traces measured in trials (built by `dyngrasp build motion-aware "
+        "--data-protocol dyngrasp`)",
+        choices=MODEL_PROTOCOLS,
     ),
     Option(
         "kf_tuning",

@@ -284,9 +284,12 @@ def _some(what: str, absent: Sequence[str], objects: Sequence[str]) -> str:
     return f"the {what}" if len(absent) == len(objects) else f"the {what} of {', '.join(absent)}"
 
 
-def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) -> list[str]:
+def missing_artifacts(
+    robot: str, needs: Iterable[str], objects: Sequence[str], motion_model: str = "paper"
+) -> list[str]:
     """What of ``needs`` (artifact names) neither the package ships nor the user built for
-    ``robot`` and ``objects``, each as a phrase, and last the command that builds them
+    ``robot`` and ``objects`` (the motion-aware models of ``motion_model``'s protocol),
+    each as a phrase, and last the command that builds them
     (:func:`dyngrasp.files.build_command`); empty when nothing is missing."""
     from dyngrasp.files import build_command
 
@@ -306,20 +309,27 @@ def missing_artifacts(robot: str, needs: Iterable[str], objects: Sequence[str]) 
 
         if not all(p.exists() for p in map_paths(map_dir(robot), robot)):
             out.append("the reachability map")
+    extra = []
     if "motion-aware" in needs:
-        from dyngrasp.quality.model import weights_path
+        from dyngrasp.quality.model import model_build_command, weights_path
 
-        absent = [o for o in objects if not weights_path(robot, o).exists()]
-        if absent:
+        absent = [o for o in objects if not weights_path(robot, o, protocol=motion_model).exists()]
+        if absent and motion_model == "paper":
             out.append(_some("motion-aware models", absent, objects))
             lacking += absent
+        elif absent:
+            command = model_build_command(robot, ",".join(absent), motion_model)
+            extra.append(
+                f"{_some(f'{motion_model} motion-aware models', absent, objects)}: build "
+                f"{'it' if len(absent) == 1 else 'them'} with {command}"
+            )
     if out:
         names = list(dict.fromkeys(lacking))
         which = ",".join(names) if names and len(names) < len(objects) else None
         if which is None and len(objects) == 1:
             which = objects[0]
         out.append(f"build {'it' if len(out) == 1 else 'them'} with {build_command(robot, which)}")
-    return out
+    return out + extra
 
 
 def unsimulable(robot: str) -> list[str]:

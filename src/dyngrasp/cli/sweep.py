@@ -35,21 +35,21 @@ from dyngrasp.cli.common import (
     unsimulable,
 )
 from dyngrasp.errors import DyngraspError
-from dyngrasp.options import METHOD
+from dyngrasp.options import METHOD, complete
 
 
 def _check_grid(grid) -> None:
     """DyngraspError naming the first robot of ``grid`` (from a task file or named) that
     trials cannot run (:func:`~dyngrasp.cli.common.unsimulable`) or that lacks an
     artifact its trials load."""
-    needs: dict[str, set[str]] = {}
-    objects: dict[str, set[str]] = {}
+    needs: dict[tuple[str, str], set[str]] = {}
+    objects: dict[tuple[str, str], set[str]] = {}
     for spec in grid:
-        r = spec.task["robot"]
-        needs.setdefault(r, set()).update(method_needs(spec.method))
-        objects.setdefault(r, set()).add(spec.task["object"])
-    for r, need in needs.items():
-        missing = unsimulable(r) + missing_artifacts(r, need, sorted(objects[r]))
+        key = (spec.task["robot"], complete(spec.options)["motion_model"])
+        needs.setdefault(key, set()).update(method_needs(spec.method))
+        objects.setdefault(key, set()).add(spec.task["object"])
+    for (r, model), need in needs.items():
+        missing = unsimulable(r) + missing_artifacts(r, need, sorted(objects[(r, model)]), model)
         if missing:
             raise DyngraspError(f"{r} lacks what the sweep's trials load: {'; '.join(missing)}")
 
@@ -120,7 +120,9 @@ def cmd_sweep(a) -> None:
         needs = set().union(*(method_needs(m) for m in methods))
         robots = robots_with_artifacts(
             robot,
-            lambda r: unsimulable(r) + missing_artifacts(r, needs, objects),
+            lambda r: (
+                unsimulable(r) + missing_artifacts(r, needs, objects, options["motion_model"])
+            ),
             "this sweep",
         )
     grid = build_grid(

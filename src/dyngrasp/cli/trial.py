@@ -73,12 +73,12 @@ def task_from_args(a):
     )
 
 
-def check_artifacts(task, method: str) -> None:
+def check_artifacts(task, method: str, motion_model: str) -> None:
     """DyngraspError if trials cannot run ``task``'s robot (:func:`unsimulable`) or
-    it lacks a shipped artifact ``method`` loads for its object (saying what to build),
-    before the trial starts."""
+    it lacks a shipped artifact ``method`` loads for its object (the motion-aware model
+    of ``motion_model``'s protocol; saying what to build), before the trial starts."""
     missing = unsimulable(task.robot) + missing_artifacts(
-        task.robot, method_needs(method), [task.object]
+        task.robot, method_needs(method), [task.object], motion_model
     )
     if missing:
         raise DyngraspError(f"{task.robot} lacks what this trial loads: {'; '.join(missing)}")
@@ -133,7 +133,7 @@ def cmd_run(a) -> None:
     from dyngrasp.options import id_options
 
     task = task_from_args(a)
-    check_artifacts(task, a.method)
+    check_artifacts(task, a.method, option_values(a)["motion_model"])
     watch = observers(a)
     recorder = None
     if a.record:
@@ -163,7 +163,7 @@ def cmd_demo(a) -> None:
         check_writable(a.gif, "--gif")
     check_gui(a)
     task = task_from_args(a)
-    check_artifacts(task, a.method)
+    check_artifacts(task, a.method, option_values(a)["motion_model"])
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     video = out / "demo.mp4"

@@ -123,14 +123,18 @@ class Method:
         return GRASP_SOURCES[self.grasps](object_name, robot, object_kind)
 
     def make_ranker(
-        self, robot: RobotSpec, object_name: str, merge: str = MERGES[0]
+        self,
+        robot: RobotSpec,
+        object_name: str,
+        merge: str = MERGES[0],
+        motion_model: str = "paper",
     ) -> GraspRanker:
         """This method's ranker (loading the robot's reachability map and the object's
-        motion-aware model as it needs); a merged ranking merges as ``merge`` says
-        (:data:`~dyngrasp.pipeline.rankers.MERGES`)."""
+        motion-aware model of ``motion_model``'s protocol as it needs); a merged ranking
+        merges as ``merge`` says (:data:`~dyngrasp.pipeline.rankers.MERGES`)."""
         if merge not in MERGES:
             raise DyngraspError(f"unknown merge {merge!r}: choose one of {', '.join(MERGES)}")
-        ranker = RANKERS[self.ranking].make(robot, object_name)
+        ranker = RANKERS[self.ranking].make(robot, object_name, motion_model)
         if merge == "halves" and isinstance(ranker, MergedRanker):
             ranker = MergedRanker(ranker.rankers, halves=True)
         return ranker

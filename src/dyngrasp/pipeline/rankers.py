@@ -132,14 +132,17 @@ class MotionAwareRanker(ScoredRanker):
 
     ``swapped``: the network is given each grasp as its pre-grasp and the pre-grasp as
     its grasp, as the original code did at run time (its mistake, reproduced only to
-    measure what it did to the paper's motion-aware columns)."""
+    measure what it did to the paper's motion-aware columns). ``protocol``: whose
+    attempts the model was trained on (:data:`~dyngrasp.quality.model.MODEL_PROTOCOLS`)."""
 
     score_name = "motion_aware"
 
-    def __init__(self, robot: RobotSpec, object_name: str, swapped: bool = False) -> None:
+    def __init__(
+        self, robot: RobotSpec, object_name: str, swapped: bool = False, protocol: str = "paper"
+    ) -> None:
         from dyngrasp.quality.model import MotionAwareModel
 
-        self.model = MotionAwareModel.load(robot.name, object_name)
+        self.model = MotionAwareModel.load(robot.name, object_name, protocol=protocol)
         self.swapped = swapped
         self._swaps: dict[int, tuple[GraspSet, GraspSet]] = {}
 
@@ -242,32 +245,41 @@ def merge_top(orders: list[np.ndarray], k: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RankerKind:
-    """A named ranking: how to build it for (robot, object name), and the shipped
-    artifacts it loads (``reachability``: the robot's map; ``motion-aware``: the object's
-    model for the robot's gripper)."""
+    """A named ranking: how to build it for (robot, object name, the motion-aware
+    model's protocol), and the shipped artifacts it loads (``reachability``: the robot's
+    map; ``motion-aware``: the object's model for the robot's gripper)."""
 
-    make: Callable[[RobotSpec, str], GraspRanker]
+    make: Callable[[RobotSpec, str, str], GraspRanker]
     loads: tuple[str, ...] = ()
 
 
 RANKERS: dict[str, RankerKind] = {
     "rm": RankerKind(
-        lambda robot, obj: MergedRanker([ReachabilityRanker(robot), MotionAwareRanker(robot, obj)]),
-        ("reachability", "motion-aware"),
-    ),
-    "reach": RankerKind(lambda robot, obj: ReachabilityRanker(robot), ("reachability",)),
-    "motion": RankerKind(lambda robot, obj: MotionAwareRanker(robot, obj), ("motion-aware",)),
-    "motion-swapped": RankerKind(
-        lambda robot, obj: MotionAwareRanker(robot, obj, swapped=True), ("motion-aware",)
-    ),
-    "rm-swapped": RankerKind(
-        lambda robot, obj: MergedRanker(
-            [ReachabilityRanker(robot), MotionAwareRanker(robot, obj, swapped=True)]
+        lambda robot, obj, model: MergedRanker(
+            [ReachabilityRanker(robot), MotionAwareRanker(robot, obj, protocol=model)]
         ),
         ("reachability", "motion-aware"),
     ),
-    "random": RankerKind(lambda robot, obj: RandomRanker()),
-    "fixed-random": RankerKind(lambda robot, obj: FixedRandomRanker()),
-    "all": RankerKind(lambda robot, obj: AllGrasps()),
+    "reach": RankerKind(lambda robot, obj, model: ReachabilityRanker(robot), ("reachability",)),
+    "motion": RankerKind(
+        lambda robot, obj, model: MotionAwareRanker(robot, obj, protocol=model),
+        ("motion-aware",),
+    ),
+    "motion-swapped": RankerKind(
+        lambda robot, obj, model: MotionAwareRanker(robot, obj, swapped=True, protocol=model),
+        ("motion-aware",),
+    ),
+    "rm-swapped": RankerKind(
+        lambda robot, obj, model: MergedRanker(
+            [
+                ReachabilityRanker(robot),
+                MotionAwareRanker(robot, obj, swapped=True, protocol=model),
+            ]
+        ),
+        ("reachability", "motion-aware"),
+    ),
+    "random": RankerKind(lambda robot, obj, model: RandomRanker()),
+    "fixed-random": RankerKind(lambda robot, obj, model: FixedRandomRanker()),
+    "all": RankerKind(lambda robot, obj, model: AllGrasps()),
 }
 """The rankings by name (a method's ``ranking``)."""

@@ -255,7 +255,7 @@ def _controller(task: Task, robot, method: Method, opts: TrialOptions, world, sc
         world.target_model.bottom_z,
         config=config,
         clock=ComputeClock(opts.clock, opts.clock_scale),
-        ranker=method.make_ranker(robot, task.object, opts.rm_merge),
+        ranker=method.make_ranker(robot, task.object, opts.rm_merge, opts.motion_model),
         seed=task.seed,
     )
 

@@ -95,8 +95,8 @@ def build_motion_aware(
     processes run the attempts (1: in this process). The attempts are checkpointed in the
     cache (:func:`~dyngrasp.quality.collect.collection_dir`), a quick build's inside
     ``out_dir`` unless ``cache_attempts``. ``data_protocol``: whose attempts
-    (:data:`~dyngrasp.quality.collect.DATA_PROTOCOLS`); the ``paper`` models go to
-    ``data/quality/<robot>``, the others to ``data/quality/<protocol>/<robot>``."""
+    (:data:`~dyngrasp.quality.collect.DATA_PROTOCOLS`); the model goes where
+    :func:`~dyngrasp.quality.model.weights_path` puts that protocol's."""
     if data_protocol not in DATA_PROTOCOLS:
         raise ValueError(f"data protocol {data_protocol!r}: choose one of {list(DATA_PROTOCOLS)}")
     from dyngrasp.objects.registry import object_names
@@ -127,8 +127,6 @@ def build_motion_aware(
     spec = get_robot(robot) if isinstance(robot, str) else robot
     if out_dir is None:
         out_dir = Path(tempfile.mkdtemp(prefix="dyngrasp-quality-")) if quick else WEIGHTS_DIR
-        if data_protocol != "paper":
-            out_dir = out_dir / data_protocol
     out_dir = Path(out_dir)
     db = read_grasp_database(spec.name, object)
     grasps = db.grasp_set
@@ -147,7 +145,7 @@ def build_motion_aware(
         workers=workers,
         progress=progress,
         log=log,
-        folder=out_dir / "attempts" / f"{spec.name}_{object}"
+        folder=out_dir / "attempts" / data_protocol / f"{spec.name}_{object}"
         if quick and not cache_attempts
         else None,
     )
@@ -213,7 +211,7 @@ def build_motion_aware(
             grasps.grasps[data["grasp"], :3, 2], data["direction_obj_rad"], y
         ),
     }
-    path = weights_path(spec.name, object, out_dir)
+    path = weights_path(spec.name, object, out_dir, data_protocol)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
     np.savez_compressed(

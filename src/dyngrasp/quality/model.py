@@ -50,6 +50,10 @@ from dyngrasp.quality.features import N_FEATURES, motion_columns, pose_features
 PARAM_NAMES = ("mean", "std", "w1", "b1", "w2", "b2", "w3", "b3")
 TABLE_NAMES = ("table_speeds_mps", "table_directions_rad", "table_logits")
 WEIGHTS_DIR = DATA_DIR / "quality"
+#: Whose attempts a model was trained on (:data:`dyngrasp.quality.collect.DATA_PROTOCOLS`):
+#: ``paper``, the paper's data protocol; ``dyngrasp``, the approach the controller
+#: executes. The ``motion_model`` trial option names one.
+MODEL_PROTOCOLS = ("paper", "dyngrasp")
 #: Grid of the run-time table: speeds across the trained range, directions every 5 deg.
 TABLE_SPEEDS = 10
 TABLE_DIRECTIONS = 72
@@ -57,6 +61,7 @@ TABLE_DIRECTIONS = 72
 __all__ = [
     "PARAM_NAMES",
     "WEIGHTS_DIR",
+    "MODEL_PROTOCOLS",
     "MotionAwareModel",
     "grasp_digest",
     "mlp_forward",
@@ -64,12 +69,32 @@ __all__ = [
 ]
 
 
-def weights_path(robot: str, object_name: str, directory: str | Path | None = None) -> Path:
-    """``<dir>/<robot>/<object>.npz``; without ``directory`` the package's model
-    (``data/quality``), else the user's (:func:`dyngrasp.files.find_artifact`)."""
+def weights_path(
+    robot: str, object_name: str, directory: str | Path | None = None, protocol: str = "paper"
+) -> Path:
+    """``<dir>/<robot>/<object>.npz`` for the ``paper`` protocol's model, else
+    ``<dir>/<protocol>/<robot>/<object>.npz`` (:data:`MODEL_PROTOCOLS`); without
+    ``directory`` the package's model (``data/quality``), else the user's
+    (:func:`dyngrasp.files.find_artifact`)."""
+    if protocol not in MODEL_PROTOCOLS:
+        choices = ", ".join(MODEL_PROTOCOLS)
+        raise DyngraspError(f"motion model {protocol!r}: choose one of {choices}")
+    relative = f"{robot}/{object_name}.npz"
+    if protocol != "paper":
+        relative = f"{protocol}/{relative}"
     if directory is None:
-        return find_artifact("quality", f"{robot}/{object_name}.npz")
-    return Path(directory) / robot / f"{object_name}.npz"
+        return find_artifact("quality", relative)
+    return Path(directory) / relative
+
+
+def model_build_command(robot: str, object_name: str, protocol: str = "paper") -> str:
+    """The command that builds the model of ``object_name`` for ``robot``."""
+    if protocol == "paper":
+        return build_command(robot, object_name)
+    return (
+        f"`dyngrasp build motion-aware --robot {robot} --object {object_name} "
+        f"--data-protocol {protocol}`"
+    )
 
 
 def mlp_forward(params: dict[str, np.ndarray], x_std: np.ndarray) -> np.ndarray:
@@ -168,13 +193,18 @@ class MotionAwareModel:
     # ------------------------------------------------------------------ loading
     @classmethod
     def load(
-        cls, robot: str, object_name: str, directory: str | Path | None = None
+        cls,
+        robot: str,
+        object_name: str,
+        directory: str | Path | None = None,
+        protocol: str = "paper",
     ) -> MotionAwareModel:
-        """The shipped model of ``object_name`` for ``robot`` (a name or a RobotSpec);
-        DyngraspError naming the build command when it is missing or unreadable."""
+        """The shipped model of ``object_name`` for ``robot`` (a name or a RobotSpec)
+        trained on ``protocol``'s attempts (:data:`MODEL_PROTOCOLS`); DyngraspError
+        naming the build command when it is missing or unreadable."""
         robot = getattr(robot, "name", robot)
-        path = weights_path(robot, object_name, directory)
-        fix = build_command(robot, object_name)
+        path = weights_path(robot, object_name, directory, protocol)
+        fix = model_build_command(robot, object_name, protocol)
         if not path.exists():
             raise DyngraspError(
                 f"no motion-aware model for {object_name} and {robot} ({path}): build it with {fix}"
