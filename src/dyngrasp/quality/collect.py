@@ -358,14 +358,7 @@ class MovingPadGripper(FloatingGripper):
 
     def _drive_pose(self, tcp_world: np.ndarray) -> None:
         """Drive the hand's constraint toward the TCP pose ``tcp_world`` (4x4, world)."""
-        pos, quat = _pose(tcp_world @ self.base_in_tcp)
-        p.changeConstraint(
-            self.constraint,
-            jointChildPivot=pos,
-            jointChildFrameOrientation=quat,
-            maxForce=HAND_MAX_FORCE_N,
-            physicsClientId=self.client,
-        )
+        self._hold(*_pose(tcp_world @ self.base_in_tcp))
 
     @staticmethod
     def _trace_poses(
