@@ -39,10 +39,12 @@ direction in the object frame): PyBullet is deterministic and nothing else is ra
 Run-time errors are options, 0 by default (``noise_xy_m``, ``noise_yaw_rad``,
 ``lag_s``, ``speed_error``, ``heading_error_rad``), with ``hand_follow``, the fraction of
 the object's velocity the hand follows (0, the paper's; 1: exact tracking). Drawn at
-random and hidden from the features, such errors would make the label depend on what the
-network cannot see: a hand tracking the object exactly sees it at rest in its moving
-frame, the physics of a static grasp, and the label then carries nothing about the
-motion.
+random and hidden from the features, such errors make the label depend on what the
+network cannot see, so the paper's protocol keeps them at 0; and a hand tracking the
+object exactly sees it at rest in its moving frame, the physics of a static grasp, where
+the label carries nothing about the motion. The ``dyngrasp`` protocol draws its errors
+from trials on purpose: there the label estimates a probability over the errors the
+controller actually makes.
 
 One attempt (:meth:`MovingPadGripper.attempt`), world frame, z up (``paper``; the
 ``dyngrasp`` attempt differs in steps 2 and 3 as above):
@@ -149,13 +151,15 @@ class CollectConfig:
     chunk: int = 50
     #: How the hand reaches the grasp (:data:`APPROACHES`): "straight", from the pre-grasp
     #: in the believed frame straight to the grasp over ``approach_s`` (the paper's);
-    #: "follow", the controller's final approach: from where the arm was when CANGRASP
-    #: held, align with the pre-grasp over ``align_fraction`` of ``approach_s``, then
-    #: advance to the grasp, all in the believed moving frame.
+    #: "follow", the controller's final approach: from where the hand is (the end of its
+    #: tracking trace under ``tracking``, else the believed pre-grasp), align with the
+    #: believed pre-grasp over ``align_fraction`` of ``approach_s``, then advance to the
+    #: grasp, all in the believed moving frame.
     approach: str = "straight"
     align_fraction: float = 0.5
-    #: Draw each attempt's hand offset and belief error from the robot's measured
-    #: tracking errors (:mod:`dyngrasp.quality.tracking`; "follow" only).
+    #: Replay a tracking trace of the robot measured in trials before the approach, and
+    #: offset the belief by that trial's estimate error (:mod:`dyngrasp.quality.tracking`;
+    #: "follow" only).
     tracking: bool = False
     #: The solver's residual threshold; None: PyBullet's default (1e-7).
     solver_residual: float | None = None
