@@ -212,6 +212,9 @@ def test_each_protocol_has_its_models_and_a_missing_one_names_its_build(tmp_path
 
 
 def test_quick_build_of_the_executed_approach(tmp_path):
+    """Its attempts and model go where the protocol's do; the file holds the 64-unit
+    network alone, whose predictions are the exact network's."""
+    from dyngrasp.quality.bench import bench_motion_aware
     from dyngrasp.quality.build import build_motion_aware
     from dyngrasp.quality.model import MotionAwareModel
 
@@ -219,8 +222,18 @@ def test_quick_build_of_the_executed_approach(tmp_path):
         "ur5", "cube", quick=True, out_dir=tmp_path, progress=False, data_protocol="dyngrasp"
     )
     assert out["path"] == str(tmp_path / "dyngrasp" / "ur5" / "cube.npz")
-    meta = MotionAwareModel.load("ur5", "cube", tmp_path, protocol="dyngrasp").meta
+    assert (tmp_path / "attempts" / "dyngrasp" / "ur5_cube").is_dir()
+    model = MotionAwareModel.load("ur5", "cube", tmp_path, protocol="dyngrasp")
+    meta = model.meta
     assert meta["data_protocol"] == "dyngrasp"
     assert meta["collection"]["config"]["approach"] == "follow"
     assert meta["collection"]["config"]["tracking"] is True
-    assert (tmp_path / "attempts" / "dyngrasp" / "ur5_cube").is_dir()
+    grasps = load_grasp_database("ur5", "cube")
+    assert model.params["w2"].shape == (64, 64) and model.meta["table"] is None
+    assert not model.has_table(grasps)
+    np.testing.assert_array_equal(
+        model.predict(grasps, 0.03, 1.0), model.predict(grasps, 0.03, 1.0, exact=True)
+    )
+    bench = bench_motion_aware("ur5", tmp_path, ["cube"], repeat=5, protocol="dyngrasp")
+    row = bench["per_object"]["cube"]
+    assert row["table_max_abs_error"] is None and row["ranking"]["k"] == 10

@@ -118,10 +118,13 @@ def bench_motion_aware(
     directory: str | Path | None = None,
     objects: list[str] | None = None,
     repeat: int = 200,
+    protocol: str = "paper",
 ) -> dict:
-    """Per object and on average (over the objects that have a model): held-out
-    ``accuracy``, ``fpr``, ``fnr`` (from training), ``infer_us_100`` (the median time of
-    ``predict`` on 100 grasps, us), and ``facing_motion``; see the module docstring."""
+    """Per object and on average (over the objects that have a model of ``protocol``'s
+    data): held-out ``accuracy``, ``fpr``, ``fnr``, ``ranking`` (from training),
+    ``infer_us_100`` (the median time of ``predict`` on 100 grasps, us: the table where the
+    model ships one, else the exact network), and ``facing_motion``; see the module
+    docstring."""
     from dyngrasp.grasps.database import load_grasp_database
     from dyngrasp.objects.registry import object_names
 
@@ -131,15 +134,15 @@ def bench_motion_aware(
     per_object: dict[str, dict] = {}
     missing = []
     for name in names:
-        if not weights_path(robot, name, directory).exists():
+        if not weights_path(robot, name, directory, protocol).exists():
             missing.append(name)
             continue
-        model = MotionAwareModel.load(robot, name, directory)
+        model = MotionAwareModel.load(robot, name, directory, protocol)
         meta = model.meta
         test = meta.get("train", {}).get("test_metrics", {})
         grasps = load_grasp_database(robot, name)
         hundred = _hundred(grasps)
-        if not model.has_table(hundred):
+        if meta.get("table") and not model.has_table(hundred):
             model.prepare(hundred)
         fast = _time_us(lambda v, d, g=hundred, m=model: m.predict(g, v, d), repeat, rng)
         exact = _time_us(
@@ -159,7 +162,8 @@ def bench_motion_aware(
             "n_attempts": collection.get("n_attempts"),
             "infer_us_100": fast,
             "infer_exact_us_100": exact,
-            "table_max_abs_error": meta.get("table", {}).get("max_abs_error"),
+            "table_max_abs_error": (meta.get("table") or {}).get("max_abs_error"),
+            "ranking": meta.get("ranking"),
             "facing_motion": {
                 "model": model_facing(model, grasps),
                 "data": meta.get("facing_motion_data"),

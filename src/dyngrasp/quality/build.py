@@ -51,6 +51,13 @@ from dyngrasp.quality.train import TrainConfig, split, train
 FORMAT_VERSION = 1
 QUICK_COLLECT = CollectConfig(n_attempts=24, chunk=8)
 QUICK_TRAIN = TrainConfig(epochs=3, batch=8)
+#: Each data protocol's network and whether its file carries the run-time table of the
+#: database's logits (:mod:`dyngrasp.quality.model`): the paper's 512-unit layers for the
+#: paper's data, with the table (the exact 512 x 512 layer costs about 0.4 ms per 100
+#: grasps); 64-unit layers for the executed approach's, evaluated exactly (tens of us per
+#: 100 grasps), so its files hold the weights alone (about 10 kB).
+TRAIN_CONFIGS = {"paper": TrainConfig(), "dyngrasp": TrainConfig(hidden=64)}
+TABLES = {"paper": True, "dyngrasp": False}
 #: Random (speed, direction) queries per grasp to measure the table's interpolation error.
 TABLE_CHECK_QUERIES = 20
 
@@ -135,7 +142,9 @@ def build_motion_aware(
         ccfg = replace(ccfg, n_attempts=QUICK_COLLECT.n_attempts, chunk=QUICK_COLLECT.chunk)
     if n_attempts is not None:
         ccfg = replace(ccfg, n_attempts=int(n_attempts))
-    tcfg = QUICK_TRAIN if quick else TrainConfig()
+    tcfg = TRAIN_CONFIGS[data_protocol]
+    if quick:
+        tcfg = replace(tcfg, epochs=QUICK_TRAIN.epochs, batch=QUICK_TRAIN.batch)
     started = time.perf_counter()
     data = collect(
         spec,
@@ -153,9 +162,24 @@ def build_motion_aware(
     x, y = dataset_arrays(grasps, data)
     params, tmeta = train(x, y, tcfg, log=log)
     model = MotionAwareModel(params, {"speed_range_mps": [ccfg.speed_min_mps, ccfg.speed_max_mps]})
-    table = model.table_logits(grasps)
-    model.prepare(grasps, table.astype(np.float16))
-    table_err = _table_error(model, grasps, np.random.default_rng([ccfg.seed, 5]))
+    tables: dict[str, np.ndarray] = {}
+    table_meta = None
+    if TABLES[data_protocol]:
+        table = model.table_logits(grasps)
+        model.prepare(grasps, table.astype(np.float16))
+        speeds, directions = model.table_grid()
+        tables = {
+            "table_speeds_mps": speeds.astype(np.float32),
+            "table_directions_rad": directions.astype(np.float32),
+            "table_logits": table.astype(np.float16),
+        }
+        table_meta = {
+            "database_digest": grasp_digest(grasps),
+            "n_speeds": len(speeds),
+            "n_directions": len(directions),
+            "dtype": "float16 logits",
+            **_table_error(model, grasps, np.random.default_rng([ccfg.seed, 5])),
+        }
     _, test = split(y, tcfg.test_fraction, tcfg.seed)
     ranking = ranking_metrics(
         lambda v, d: model.predict(grasps, v, d),
@@ -164,7 +188,6 @@ def build_motion_aware(
         data["direction_obj_rad"][test],
         y[test],
     )
-    speeds, directions = model.table_grid()
     seconds = data["seconds"]
     meta: dict[str, Any] = {
         "version": FORMAT_VERSION,
@@ -200,13 +223,7 @@ def build_motion_aware(
         "data_protocol": data_protocol,
         "train": tmeta,
         "ranking": ranking,
-        "table": {
-            "database_digest": grasp_digest(grasps),
-            "n_speeds": len(speeds),
-            "n_directions": len(directions),
-            "dtype": "float16 logits",
-            **table_err,
-        },
+        "table": table_meta,
         "facing_motion_data": facing_stats(
             grasps.grasps[data["grasp"], :3, 2], data["direction_obj_rad"], y
         ),
@@ -214,13 +231,7 @@ def build_motion_aware(
     path = weights_path(spec.name, object, out_dir, data_protocol)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-    np.savez_compressed(
-        tmp,
-        **{k: params[k] for k in PARAM_NAMES},
-        table_speeds_mps=speeds.astype(np.float32),
-        table_directions_rad=directions.astype(np.float32),
-        table_logits=table.astype(np.float16),
-    )
+    np.savez_compressed(tmp, **{k: params[k] for k in PARAM_NAMES}, **tables)
     os.replace(tmp, path)
     atomic_write_text(path.with_suffix(".json"), json.dumps(meta, indent=1) + "\n")
     test = tmeta["test_metrics"]
@@ -238,7 +249,7 @@ def build_motion_aware(
         "majority_accuracy": test["majority_accuracy"],
         "train_seconds": tmeta["train_seconds"],
         "build_s": round(time.perf_counter() - started, 1),
-        "table_max_abs_error": table_err["max_abs_error"],
+        "table_max_abs_error": table_meta["max_abs_error"] if table_meta else None,
     }
 
 

@@ -184,7 +184,7 @@ class MotionAwareModel:
         self._tables: dict[str, _Table] = {}
         self._by_set: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         if table and all(k in table for k in TABLE_NAMES):
-            digest = self.meta.get("table", {}).get("database_digest")
+            digest = (self.meta.get("table") or {}).get("database_digest")
             if digest:
                 self._tables[digest] = _Table(
                     table["table_speeds_mps"], table["table_directions_rad"], table["table_logits"]
