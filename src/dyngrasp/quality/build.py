@@ -55,7 +55,7 @@ QUICK_TRAIN = TrainConfig(epochs=3, batch=8)
 #: database's logits (:mod:`dyngrasp.quality.model`): the paper's 512-unit layers for the
 #: paper's data, with the table (the exact 512 x 512 layer costs about 0.4 ms per 100
 #: grasps); 64-unit layers for the executed approach's, evaluated exactly (tens of us per
-#: 100 grasps), so its files hold the weights alone (about 10 kB).
+#: 100 grasps), so its files hold the weights alone (about 12 kB).
 TRAIN_CONFIGS = {"paper": TrainConfig(), "dyngrasp": TrainConfig(hidden=64)}
 TABLES = {"paper": True, "dyngrasp": False}
 #: Random (speed, direction) queries per grasp to measure the table's interpolation error.
