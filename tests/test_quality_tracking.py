@@ -237,3 +237,18 @@ def test_quick_build_of_the_executed_approach(tmp_path):
     bench = bench_motion_aware("ur5", tmp_path, ["cube"], repeat=5, protocol="dyngrasp")
     row = bench["per_object"]["cube"]
     assert row["table_max_abs_error"] is None and row["ranking"]["k"] == 10
+
+
+def test_the_collection_key_follows_the_traces():
+    grasps = load_grasp_database("ur5", "cube")
+    from dyngrasp.quality.collect import collection_key, database_digest
+
+    cfg, paper = DATA_PROTOCOLS["dyngrasp"], DATA_PROTOCOLS["paper"]
+    digest = database_digest(grasps)
+    s = _sample()
+    moved = replace(s, belief_m=s.belief_m + 1e-3)
+    assert s.digest() != moved.digest()
+    assert cfg.key(digest, s.digest()) != cfg.key(digest, moved.digest())
+    assert paper.key(digest, s.digest()) == paper.key(digest, moved.digest()) == paper.key(digest)
+    committed = TrackingSample.load("ur5").digest()
+    assert collection_key("ur5", cfg, grasps) == cfg.key(digest, committed)

@@ -35,6 +35,7 @@ from dyngrasp.quality.collect import (
     OUTCOMES,
     CollectConfig,
     collect,
+    collection_key,
     database_digest,
 )
 from dyngrasp.quality.features import FEATURE_NAMES, motion_features
@@ -208,7 +209,7 @@ def build_motion_aware(
             "n_attempts_target": 10_000,
             "attempts_per_grasp": len(y) / max(1, len(grasps)),
             "config": asdict(ccfg),
-            "key": ccfg.key(database_digest(grasps)),
+            "key": collection_key(spec.name, ccfg, grasps),
             "positive_rate": float(y.mean()) if len(y) else None,
             "outcomes": {
                 name: int(np.sum(data["outcome"] == k)) for k, name in enumerate(OUTCOMES)

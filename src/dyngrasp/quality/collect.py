@@ -172,12 +172,15 @@ class CollectConfig:
         if not 0.0 < self.align_fraction < 1.0:
             raise ValueError(f"align_fraction {self.align_fraction} must be in (0, 1)")
 
-    def key(self, database_digest: str) -> str:
-        """A hash of everything that decides an attempt's outcome (not its count)."""
+    def key(self, database_digest: str, traces_digest: str | None = None) -> str:
+        """A hash of everything that decides an attempt's outcome (not its count): the
+        parameters, the grasp database's digest and, under ``tracking``, the traces'."""
         d = asdict(self)
         d.pop("n_attempts")
         d["version"] = COLLECT_VERSION
         d["database"] = database_digest
+        if self.tracking:
+            d["traces"] = traces_digest
         return params_key(d, 16)
 
 
@@ -601,9 +604,16 @@ def _load_attempts(folder: Path, chunk: Chunk) -> Arrays | None:
     return None
 
 
+def collection_key(robot: str, cfg: CollectConfig, grasps: GraspSet) -> str:
+    """:meth:`CollectConfig.key` of a collection of ``robot`` over ``grasps`` (with the
+    digest of the robot's traces under ``cfg.tracking``)."""
+    traces = _tracking_sample(robot).digest() if cfg.tracking else None
+    return cfg.key(database_digest(grasps), traces)
+
+
 def collection_dir(robot: str, object_name: str, cfg: CollectConfig, grasps: GraspSet) -> Path:
     """The checkpoint directory of a collection under ``cache_dir('quality')``."""
-    return cache_dir("quality", f"{robot}_{object_name}_{cfg.key(database_digest(grasps))}")
+    return cache_dir("quality", f"{robot}_{object_name}_{collection_key(robot, cfg, grasps)}")
 
 
 def collect(
@@ -663,5 +673,6 @@ __all__ = [
     "attempt_params",
     "collect",
     "collection_dir",
+    "collection_key",
     "database_digest",
 ]

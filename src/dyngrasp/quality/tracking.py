@@ -31,6 +31,7 @@ pickle), written by ``benchmarks/tracking_traces.py`` from trials it runs.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -110,6 +111,14 @@ class TrackingSample:
 
     def __len__(self) -> int:
         return len(self.speed_mps)
+
+    def digest(self) -> str:
+        """A hash of the sample's arrays as saved (float32; what attempts depend on)."""
+        h = hashlib.sha256()
+        for k in SAMPLE_ARRAYS:
+            a = getattr(self, k)
+            h.update(np.ascontiguousarray(a, np.int32 if k == "valid" else np.float32).tobytes())
+        return h.hexdigest()[:16]
 
     @staticmethod
     def from_traces(traces: list[dict]) -> TrackingSample:
