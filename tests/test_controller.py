@@ -109,6 +109,35 @@ def test_waiting_until_the_predictor_is_ready():
     assert ctrl.stats.statuses == {"tracking": 1}
 
 
+def test_a_cycle_runs_with_automatic_garbage_collection_paused():
+    """Collections happen in the caller's time between cycles; the caller's setting is
+    restored (paused stays paused)."""
+    import gc
+
+    seen = []
+
+    class Watching(FixedRanker):
+        def ranked(self, *a, **kw):
+            seen.append(gc.isenabled())
+            return super().ranked(*a, **kw)
+
+    ctrl = _fake_controller(grasp_set(UR5, [top_grasp()]), predictor="cv", ranker=Watching([0]))
+    obj = _moving(CUBE_AT, (0.0, 0.03, 0.0))
+    ctrl.observe(-0.2, obj(-0.2))
+    ctrl.observe(0.0, obj(0.0))
+    was = gc.isenabled()
+    try:
+        gc.enable()
+        assert ctrl.cycle(_at_home(0.0)).status is Status.TRACKING
+        assert gc.isenabled()
+        gc.disable()
+        ctrl.cycle(_at_home(0.2))
+        assert not gc.isenabled()
+    finally:
+        (gc.enable if was else gc.disable)()
+    assert seen == [False, False]
+
+
 def test_tracking_moves_to_the_pregrasp_at_the_predicted_pose():
     grasps = grasp_set(UR5, [top_grasp()])
     ranker = FixedRanker([0])

@@ -26,6 +26,7 @@ finger speed (the paper's t'' = 0.1 s is shorter than any real parallel gripper 
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -349,7 +350,21 @@ class DynamicGraspController:
         command can take effect sooner (the cycle's own wall time); its trajectory then
         carries the previous one on from ``arm.t`` to its start
         (:meth:`~dyngrasp.planning.trajectory.JointTrajectory.joined`), so that the arm's
-        commands stay continuous."""
+        commands stay continuous.
+
+        The cycle runs with Python's automatic garbage collection paused, as a real-time
+        loop runs: a collection (up to 12 ms measured inside cycles) happens in the
+        caller's time between cycles, at its next allocation."""
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self._cycle(arm)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def _cycle(self, arm: ArmState) -> Command:
+        """:meth:`cycle`'s work."""
         if self.phase != "track":
             return Command(compute_s=0.0, status=Status.DONE)
         if not self.predictor.ready:
