@@ -252,3 +252,15 @@ def test_the_collection_key_follows_the_traces():
     assert paper.key(digest, s.digest()) == paper.key(digest, moved.digest()) == paper.key(digest)
     committed = TrackingSample.load("ur5").digest()
     assert collection_key("ur5", cfg, grasps) == cfg.key(digest, committed)
+
+
+def test_network_sizes_are_compared_on_the_same_attempts(tmp_path, monkeypatch):
+    from benchmark_scripts import load
+
+    monkeypatch.setenv("DYNGRASP_CACHE", str(tmp_path))
+    rows = load("motion_aware_network").compare("ur5", "cube", "dyngrasp", 24, [8, 16])
+    assert [r["hidden"] for r in rows] == [8, 16]
+    assert rows[0]["attempts"] == rows[1]["attempts"] == 24
+    assert rows[0]["positive_rate"] == rows[1]["positive_rate"]
+    assert all(len(r["by_speed"]) == 3 and len(r["ties"]) == 3 for r in rows)
+    assert list(tmp_path.glob("quality/ur5_cube_*/chunk_*.npz"))
