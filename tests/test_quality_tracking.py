@@ -264,3 +264,25 @@ def test_network_sizes_are_compared_on_the_same_attempts(tmp_path, monkeypatch):
     assert rows[0]["positive_rate"] == rows[1]["positive_rate"]
     assert all(len(r["by_speed"]) == 3 and len(r["ties"]) == 3 for r in rows)
     assert list(tmp_path.glob("quality/ur5_cube_*/chunk_*.npz"))
+
+
+def test_a_trial_s_trace_ends_where_its_approach_offset_says_the_hand_was():
+    """The recorder's last sample and the result row's ``approach_offset`` are the same
+    measurement (CANGRASP's cycle), written on the motion's bases."""
+    from dyngrasp.motions.sampling import sample_task
+    from dyngrasp.options import trial_values, with_protocol
+    from dyngrasp.pipeline.trial import TrialOptions, run_trial
+
+    task = sample_task("ur5", "linear", "cube", 0, 0)
+    values = trial_values(with_protocol({"protocol": "dyngrasp"}))
+    rec = tracking.TraceRecorder()
+    result = run_trial(task, TrialOptions(method="rm", **values), observers=[rec]).to_dict()
+    offset, trace = result["approach_offset"], rec.trace
+    assert offset and trace is not None and 1 <= trace["valid"] <= tracking.TRACE_SAMPLES
+    basis = tracking.motion_basis(np.array(offset["velocity_mps"]), np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(trace["hand_m"][-1], basis @ offset["tcp_m"], atol=1e-4)
+    assert trace["hand_angle_rad"][-1] == pytest.approx(np.radians(offset["angle_deg"]), abs=1e-3)
+    assert np.linalg.norm(trace["belief_m"]) == pytest.approx(
+        np.linalg.norm(offset["estimate_m"]), abs=1e-4
+    )
+    assert np.all(np.linalg.norm(trace["hand_m"][-trace["valid"] :], axis=1) <= 0.1 + 1e-9)
