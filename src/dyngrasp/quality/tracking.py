@@ -125,8 +125,13 @@ class TrackingSample:
         """The sample of :class:`TraceRecorder` traces."""
         if not traces:
             raise DyngraspError("no trace: no trial reached CANGRASP on a moving conveyor")
-        arrays = {k: np.array([t[k] for t in traces], float) for k in SAMPLE_ARRAYS}
-        arrays["valid"] = arrays["valid"].astype(np.int64)
+        return TrackingSample._sorted({k: np.array([t[k] for t in traces]) for k in SAMPLE_ARRAYS})
+
+    @staticmethod
+    def _sorted(arrays: dict[str, np.ndarray]) -> TrackingSample:
+        """The sample of ``arrays`` (by name; ``valid`` as integers, the rest as floats),
+        rows sorted by speed."""
+        arrays = {k: v.astype(np.int64 if k == "valid" else float) for k, v in arrays.items()}
         order = np.argsort(arrays["speed_mps"], kind="stable")
         return TrackingSample(**{k: v[order] for k, v in arrays.items()})
 
@@ -140,10 +145,7 @@ class TrackingSample:
                 f"python benchmarks/tracking_traces.py --robot {robot} --out {path}"
             )
         with np.load(path, allow_pickle=False) as z:
-            arrays = {k: np.asarray(z[k]) for k in SAMPLE_ARRAYS}
-        arrays = {k: v.astype(np.int64 if k == "valid" else float) for k, v in arrays.items()}
-        order = np.argsort(arrays["speed_mps"], kind="stable")
-        return TrackingSample(**{k: v[order] for k, v in arrays.items()})
+            return TrackingSample._sorted({k: np.asarray(z[k]) for k in SAMPLE_ARRAYS})
 
     def save(self, path: str | Path) -> None:
         """Write the sample (float32, compressed) to ``path`` atomically."""
