@@ -1,5 +1,6 @@
-"""The arm's tracking error when CANGRASP held, from a sweep's rows: the distribution the
-motion-aware data of the executed approach draws from.
+"""The arm's tracking error when CANGRASP held, from a sweep's rows (the last sample of
+the tracking traces that the executed approach's motion-aware data replays,
+``benchmarks/tracking_traces.py``).
 
 Each row whose final approach was planned carries ``approach_offset``
 (:func:`dyngrasp.pipeline.trial.approach_offset`): the TCP's position in the frame of the
