@@ -22,6 +22,7 @@ from dyngrasp.cli.common import (
     robots_arg,
     robots_with_artifacts,
 )
+from dyngrasp.quality.model import MODEL_PROTOCOLS
 
 
 def cmd_all(a) -> None:
@@ -147,8 +148,8 @@ def register(sub, robots: str) -> None:
     )
     p.add_argument(
         "--data-protocol",
-        choices=("paper", "dyngrasp"),
-        default="paper",
+        choices=MODEL_PROTOCOLS,
+        default=MODEL_PROTOCOLS[0],
         help="whose attempts: paper, the paper's (the hand from the pre-grasp straight to "
         "the grasp while the object moves on; models in data/quality/<robot>), or dyngrasp, "
         "the approach the controller executes with the tracking traces measured in trials "
