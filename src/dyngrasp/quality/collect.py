@@ -379,7 +379,7 @@ class MovingPadGripper(FloatingGripper):
         row = a.tracking_row
         offset = tracking.hand_offset(sample, row, rot.T @ np.asarray(vel3, float), a.speed_mps)
         n = len(offset)
-        per = int(round(1.0 / (TIME_STEP * tracking.TRACE_HZ)))
+        per = tracking.trace_steps()
         first = n - int(sample.valid[row])
         at = first + np.arange((n - 1 - first) * per + 1) / per
         grid = np.arange(n)

@@ -64,7 +64,15 @@ __all__ = [
     "hand_offset",
     "motion_basis",
     "sample_path",
+    "trace_steps",
 ]
+
+
+def trace_steps() -> int:
+    """Physics steps between a trace's samples (:data:`TRACE_HZ`)."""
+    from dyngrasp.sim.world import TIME_STEP
+
+    return int(round(1.0 / (TIME_STEP * TRACE_HZ)))
 
 
 def sample_path(robot: str) -> Path:
@@ -197,10 +205,10 @@ class TraceRecorder:
     trace of a trial's tracking: every ``1 / TRACE_HZ`` s while the controller tracks a
     grasp, the hand's offset from that grasp's pre-grasp at the true pose (restarting
     when the grasp changes or the hand is farther than :data:`TRACE_NEAR_M`); when
-    CANGRASP holds, the last :data:`TRACE_SAMPLES` of them
-    and the estimate error become :attr:`trace`. Only reads the world and controller."""
+    CANGRASP holds, the last :data:`TRACE_SAMPLES` of them and the estimate error become
+    :attr:`trace`. Only reads the world and controller."""
 
-    steps_per_sample: int = 12
+    steps_per_sample: int = field(default_factory=trace_steps)
     #: The finished trace (a dict of :data:`SAMPLE_ARRAYS` for one row), else None.
     trace: dict | None = None
     _samples: list[tuple[np.ndarray, float]] = field(default_factory=list)
