@@ -286,3 +286,18 @@ def test_a_trial_s_trace_ends_where_its_approach_offset_says_the_hand_was():
         np.linalg.norm(offset["estimate_m"]), abs=1e-4
     )
     assert np.all(np.linalg.norm(trace["hand_m"][-trace["valid"] :], axis=1) <= 0.1 + 1e-9)
+
+
+def test_a_model_is_ranked_on_fresh_attempts_of_either_data_protocol(tmp_path, monkeypatch):
+    from benchmark_scripts import load
+    from dyngrasp.quality.build import build_motion_aware
+
+    monkeypatch.setenv("DYNGRASP_CACHE", str(tmp_path / "cache"))
+    build_motion_aware(
+        "ur5", "cube", quick=True, out_dir=tmp_path, progress=False, data_protocol="dyngrasp"
+    )
+    evaluate = load("motion_aware_ranking").evaluate
+    row = evaluate("ur5", "cube", "paper", "dyngrasp", 16, 1, tmp_path)
+    assert (row["data_protocol"], row["model_protocol"], row["seed"]) == ("paper", "dyngrasp", 1)
+    assert sum(b["n"] for b in row["by_speed"]) <= 16 and len(row["ties"]) == 3
+    assert list((tmp_path / "cache").glob("quality/ur5_cube_*/chunk_*.npz"))
