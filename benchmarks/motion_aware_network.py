@@ -25,7 +25,7 @@ from dyngrasp.grasps.database import read_grasp_database
 from dyngrasp.quality.build import TRAIN_CONFIGS, dataset_arrays
 from dyngrasp.quality.collect import DATA_PROTOCOLS, collect
 from dyngrasp.quality.model import MotionAwareModel
-from dyngrasp.quality.ranking import ranking_metrics
+from dyngrasp.quality.ranking import model_ranking
 from dyngrasp.quality.train import split, train
 
 
@@ -43,13 +43,7 @@ def compare(robot: str, obj: str, protocol: str, attempts: int, sizes: list[int]
         speeds = [cfg.speed_min_mps, cfg.speed_max_mps]
         model = MotionAwareModel(params, {"speed_range_mps": speeds})
         _, test = split(y, tcfg.test_fraction, tcfg.seed)
-        ranking = ranking_metrics(
-            lambda v, d, m=model: m.predict(grasps, v, d, exact=True),
-            data["grasp"][test],
-            data["speed_mps"][test],
-            data["direction_obj_rad"][test],
-            y[test],
-        )
+        ranking = model_ranking(model, grasps, data, test, exact=True)
         times = []
         for _ in range(200):
             t = time.perf_counter()

@@ -21,7 +21,7 @@ from dataclasses import replace
 from dyngrasp.grasps.database import read_grasp_database
 from dyngrasp.quality.collect import DATA_PROTOCOLS, collect
 from dyngrasp.quality.model import MODEL_PROTOCOLS, MotionAwareModel
-from dyngrasp.quality.ranking import ranking_metrics
+from dyngrasp.quality.ranking import model_ranking
 
 
 def evaluate(
@@ -31,13 +31,7 @@ def evaluate(
     cfg = replace(DATA_PROTOCOLS[data], n_attempts=attempts, seed=seed)
     d = collect(robot, obj, grasps, cfg, progress=False)
     m = MotionAwareModel.load(robot, obj, directory, protocol=model)
-    r = ranking_metrics(
-        lambda v, a: m.predict(grasps, v, a),
-        d["grasp"],
-        d["speed_mps"],
-        d["direction_obj_rad"],
-        d["success"],
-    )
+    r = model_ranking(m, grasps, d)
     return {
         "robot": robot,
         "object": obj,

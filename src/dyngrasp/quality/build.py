@@ -46,7 +46,7 @@ from dyngrasp.quality.model import (
     grasp_digest,
     weights_path,
 )
-from dyngrasp.quality.ranking import ranking_metrics
+from dyngrasp.quality.ranking import model_ranking
 from dyngrasp.quality.train import TrainConfig, split, train
 
 FORMAT_VERSION = 1
@@ -182,13 +182,7 @@ def build_motion_aware(
             **_table_error(model, grasps, np.random.default_rng([ccfg.seed, 5])),
         }
     _, test = split(y, tcfg.test_fraction, tcfg.seed)
-    ranking = ranking_metrics(
-        lambda v, d: model.predict(grasps, v, d),
-        data["grasp"][test],
-        data["speed_mps"][test],
-        data["direction_obj_rad"][test],
-        y[test],
-    )
+    ranking = model_ranking(model, grasps, data, test)
     seconds = data["seconds"]
     meta: dict[str, Any] = {
         "version": FORMAT_VERSION,

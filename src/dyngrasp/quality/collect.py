@@ -122,7 +122,6 @@ COLLECT_VERSION = 3
 APPROACHES = ("straight", "follow")
 #: Outcome codes of an attempt.
 OUTCOMES = ("success", "no_contact", "not_lifted", "dropped", "knocked_over")
-HAND_MAX_FORCE_N = 500.0
 #: Steps between the knocked-over checks of the approach and close (20 Hz).
 KNOCK_CHECK_STEPS = 12
 
@@ -447,13 +446,7 @@ class MovingPadGripper(FloatingGripper):
         base_offset = g_w[:3, :3] @ self.base_in_tcp[:3, 3]
 
         def drive(tcp_pos: np.ndarray) -> None:
-            p.changeConstraint(
-                self.constraint,
-                jointChildPivot=(tcp_pos + base_offset).tolist(),
-                jointChildFrameOrientation=base_quat,
-                maxForce=HAND_MAX_FORCE_N,
-                physicsClientId=c,
-            )
+            self._hold((tcp_pos + base_offset).tolist(), base_quat)
             step()
 
         heading = a.direction_world_rad + a.heading_offset_rad

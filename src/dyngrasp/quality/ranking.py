@@ -17,10 +17,15 @@ held-out attempts (each of one grasp, at its own speed and direction):
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dyngrasp.pipeline.rankers import FILTER_SIZE
+
+if TYPE_CHECKING:
+    from dyngrasp.grasps.grasp_set import GraspSet
+    from dyngrasp.quality.model import MotionAwareModel
 
 #: Speed bins (m/s) of the top-10 comparison: around 1, 3 and 5 cm/s.
 SPEED_BINS_MPS = ((0.005, 0.015), (0.025, 0.035), (0.045, 0.05))
@@ -28,7 +33,7 @@ SPREAD_SPEEDS_MPS = (0.01, 0.03, 0.05)
 SPREAD_DIRECTIONS = 72
 TIE_PROBABILITY = 0.99
 
-__all__ = ["ranking_metrics"]
+__all__ = ["model_ranking", "ranking_metrics"]
 
 #: ``predict(speed_mps, direction_obj_rad) -> (N,)`` probabilities of every grasp.
 Predict = Callable[[float, float], np.ndarray]
@@ -82,3 +87,22 @@ def ranking_metrics(
             }
         )
     return {"k": k, "by_speed": bins, "spread": spread, "tie_probability": TIE_PROBABILITY}
+
+
+def model_ranking(
+    model: MotionAwareModel,
+    grasps: GraspSet,
+    data: dict[str, np.ndarray],
+    index: slice | np.ndarray = slice(None),
+    exact: bool = False,
+) -> dict:
+    """:func:`ranking_metrics` of ``model`` on ``grasps`` and the attempts
+    ``data`` (:func:`~dyngrasp.quality.collect.collect`'s arrays) at ``index``; ``exact``:
+    the network rather than a table."""
+    return ranking_metrics(
+        lambda v, d: model.predict(grasps, v, d, exact=exact),
+        data["grasp"][index],
+        data["speed_mps"][index],
+        data["direction_obj_rad"][index],
+        data["success"][index],
+    )

@@ -63,6 +63,7 @@ __all__ = [
     "draw",
     "hand_offset",
     "motion_basis",
+    "pregrasp_basis",
     "sample_path",
     "trace_steps",
 ]
@@ -95,6 +96,12 @@ def motion_basis(velocity: np.ndarray, approach: np.ndarray) -> np.ndarray | Non
             w = w / np.linalg.norm(w)
             return np.stack([u, w, np.cross(u, w)])
     raise AssertionError("x and y cannot both be parallel to u")
+
+
+def pregrasp_basis(velocity_pre: np.ndarray) -> np.ndarray | None:
+    """:func:`motion_basis` of a velocity (m/s) in a pre-grasp's frame, whose z axis is the
+    approach."""
+    return motion_basis(velocity_pre, np.array([0.0, 0.0, 1.0]))
 
 
 def _horizontal_basis(velocity_world: np.ndarray) -> np.ndarray | None:
@@ -184,7 +191,7 @@ def hand_offset(
     """Trace ``row``'s TCP offsets (m, (T, 3)) in an attempt's pre-grasp frame, where the
     object moves with ``velocity_pre`` (m/s, that frame) at ``speed_mps``: the component
     along the motion scaled by the speeds' ratio."""
-    basis = motion_basis(velocity_pre, np.array([0.0, 0.0, 1.0]))
+    basis = pregrasp_basis(velocity_pre)
     c = sample.hand_m[row].copy()
     if basis is None:
         return np.zeros_like(c)
@@ -223,12 +230,15 @@ class TraceRecorder:
         """Observations are not part of a trace."""
 
     def _offset(self) -> tuple[np.ndarray, float, np.ndarray] | None:
-        """The hand's (u, w, n) offset (m), angle (rad) and the true world velocity."""
+        """The hand's (u, w, n) offset (m), angle (rad) and the true world velocity now,
+        against the current grasp (the samples restart when it changed)."""
         world, ctrl = self.world, self.controller
+        if ctrl.current != self._grasp:
+            self._samples, self._grasp = [], ctrl.current
         pre = world.target_pose().matrix() @ ctrl.grasps.pregrasps[ctrl.current]
         tcp = world.tcp_pose().matrix()
         velocity = np.asarray(world.motion.velocity(world.t), float)
-        basis = motion_basis(pre[:3, :3].T @ velocity, np.array([0.0, 0.0, 1.0]))
+        basis = pregrasp_basis(pre[:3, :3].T @ velocity)
         if basis is None:
             return None
         rel = invert_transform(pre) @ tcp
@@ -239,8 +249,6 @@ class TraceRecorder:
         ctrl = self.controller
         if self.trace is not None or ctrl.phase != "grasping" or ctrl.current is None:
             return
-        if ctrl.current != self._grasp:
-            self._samples, self._grasp = [], ctrl.current
         now = self._offset()
         basis = None if now is None else _horizontal_basis(now[2])
         if basis is None:
@@ -266,8 +274,6 @@ class TraceRecorder:
             return
         if self._step % self.steps_per_sample:
             return
-        if ctrl.current != self._grasp:
-            self._samples, self._grasp = [], ctrl.current
         now = self._offset()
         if now is None or np.linalg.norm(now[0]) > TRACE_NEAR_M:
             self._samples = []
